@@ -1,0 +1,311 @@
+"""URDF <-> Pinocchio model, with capsules from the URDF's collision shapes.
+
+Reading: Pinocchio's URDF parser builds the model; locked joints (gripper
+fingers) are removed with ``buildReducedModel``; continuous joints become
+revolute joints without limits so that ``nq == nv == n``. Collision
+cylinders and capsules become capsules along their axis, spheres
+zero-length capsules, boxes their bounding capsule along the longest side;
+meshes are skipped. A URDF without usable collision shapes gets capsules
+along the kinematic chain.
+
+Writing (:func:`to_urdf`): any Robot as URDF text, capsules as cylinders.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from elbowroom.errors import ModelError, UnknownNameError
+from elbowroom.robot.description import TransformSpec
+from elbowroom.robot.parts import LinkCapsule, RobotParts, SRSPoints
+
+if TYPE_CHECKING:
+    from elbowroom.robot.model import Robot
+
+_HUGE = 1e300
+
+
+def _finite_or_inf(values: np.ndarray, positive: bool = False) -> np.ndarray:
+    out = np.asarray(values, dtype=float).copy()
+    if positive:
+        out[(out <= 0) | (out > _HUGE)] = np.inf
+    else:
+        out[out > _HUGE] = np.inf
+        out[out < -_HUGE] = -np.inf
+    return out
+
+
+def _normalize(model: pin.Model) -> pin.Model:
+    """Rebuild ``model`` with every joint 1-DoF and ``nq == nv`` (continuous -> revolute)."""
+    kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    for j, kind in enumerate(kinds, start=1):
+        if model.joints[j].nv != 1:
+            raise ModelError(f"urdf.joint[{model.names[j]}]", kind,
+                             "only revolute, continuous and prismatic joints are supported; "
+                             "lock or remove this joint")
+    if model.nq == model.nv:
+        return model
+    out = pin.Model()
+    out.name = model.name
+    out.gravity = model.gravity
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind.startswith("JointModelRUB"):
+            new = {"X": pin.JointModelRX, "Y": pin.JointModelRY, "Z": pin.JointModelRZ}[kind[-1]]()
+        elif kind == "JointModelRevoluteUnboundedUnaligned":
+            new = pin.JointModelRevoluteUnaligned(np.asarray(jm.extract().axis, dtype=float))
+        else:
+            new = jm
+        jid = out.addJoint(model.parents[j], new, model.jointPlacements[j], model.names[j])
+        out.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
+        iq, iv = jm.idx_q, jm.idx_v
+        unbounded = kind.startswith("JointModelRUB") or "Unbounded" in kind
+        for attr, src_idx in (("lowerPositionLimit", iq), ("upperPositionLimit", iq)):
+            vec = getattr(out, attr)
+            val = getattr(model, attr)[src_idx]
+            vec[jid - 1] = (-_HUGE if attr.startswith("lower") else _HUGE) if unbounded else val
+            setattr(out, attr, vec)
+        for attr in ("velocityLimit", "effortLimit", "armature"):
+            vec = getattr(out, attr)
+            vec[jid - 1] = getattr(model, attr)[iv]
+            setattr(out, attr, vec)
+    for f in list(model.frames)[1:]:
+        out.addFrame(pin.Frame(f.name, f.parentJoint, f.parentFrame, f.placement, f.type), False)
+    return out
+
+
+def _urdf_collisions(path: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray, float]]]:
+    """Per URDF link: capsule segments (a, b) and radii in the link frame."""
+    out: dict[str, list[tuple[np.ndarray, np.ndarray, float]]] = {}
+    root = ET.parse(path).getroot()
+    for link in root.iter("link"):
+        for col in link.iter("collision"):
+            origin = col.find("origin")
+            T = TransformSpec(
+                xyz=tuple(float(x) for x in (origin.get("xyz", "0 0 0") if origin is not None
+                                             else "0 0 0").split()),
+                rpy=tuple(float(x) for x in (origin.get("rpy", "0 0 0") if origin is not None
+                                             else "0 0 0").split()),
+            ).matrix()
+            geom = col.find("geometry")
+            if geom is None:
+                continue
+            shape = next(iter(geom), None)
+            if shape is None:
+                continue
+            axis = np.array([0.0, 0.0, 1.0])
+            if shape.tag in ("cylinder", "capsule"):
+                r, half = float(shape.get("radius", 0)), 0.5 * float(shape.get("length", 0))
+            elif shape.tag == "sphere":
+                r, half = float(shape.get("radius", 0)), 0.0
+            elif shape.tag == "box":
+                size = np.array([float(x) for x in shape.get("size", "0 0 0").split()])
+                k = int(np.argmax(size))
+                others = np.delete(size, k)
+                r = 0.5 * float(np.hypot(*others))
+                half = max(0.5 * size[k] - r, 0.0)
+                axis = np.eye(3)[k]
+            else:
+                continue
+            if r <= 0:
+                continue
+            a = T[:3, :3] @ (-half * axis) + T[:3, 3]
+            b = T[:3, :3] @ (half * axis) + T[:3, 3]
+            out.setdefault(link.get("name", ""), []).append((a, b, r))
+    return out
+
+
+def build_urdf(
+    path: Path,
+    *,
+    ee_frame: str,
+    locked_joints: Mapping[str, float] | Sequence[str] | None = None,
+    srs_frames: tuple[str, str, str] | None = None,
+    name: str | None = None,
+    task: str = "pose",
+    radius: float = 0.05,
+    coulomb_eps: float = 0.01,
+    gravity: Sequence[float] | None = None,
+    source: str = "",
+) -> RobotParts:
+    """Parse a URDF into :class:`RobotParts` (see the module docstring)."""
+    if not path.is_file():
+        raise ModelError("urdf", str(path), "file not found; give the path of a .urdf file")
+    try:
+        ET.parse(path)
+        full = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pinocchio and expat raise many types
+        raise ModelError("urdf", str(path), f"does not parse ({exc})") from None
+    if task not in ("pose", "position"):
+        raise ModelError("task", task, "expected 'pose' or 'position'")
+    if not (radius > 0):
+        raise ModelError("radius", radius, "must be > 0 [m]")
+    if locked_joints:
+        values = (dict(locked_joints) if isinstance(locked_joints, Mapping)
+                  else dict.fromkeys(locked_joints, 0.0))
+        q_ref = pin.neutral(full)
+        ids = []
+        for jname, value in values.items():
+            if not full.existJointName(jname):
+                raise UnknownNameError("joint", jname, list(full.names)[1:])
+            jid = full.getJointId(jname)
+            if full.joints[jid].nq != 1:
+                raise ModelError(f"locked_joints.{jname}", value, "only 1-DoF joints can be locked")
+            q_ref[full.joints[jid].idx_q] = float(value)
+            ids.append(jid)
+        full = pin.buildReducedModel(full, ids, q_ref)
+    model = _normalize(full)
+    if gravity is not None:
+        model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    if not model.existFrame(ee_frame):
+        raise UnknownNameError("ee_frame", ee_frame, [f.name for f in model.frames][1:])
+    ee = model.getFrameId(ee_frame)
+
+    body_frames = [i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY]
+    link_names = [model.frames[i].name for i in body_frames]
+
+    capsules: list[LinkCapsule] = []
+    for link_name, shapes in _urdf_collisions(path).items():
+        if link_name not in link_names:
+            continue
+        f = model.frames[body_frames[link_names.index(link_name)]]
+        for a, b, r in shapes:
+            capsules.append(LinkCapsule(link_names.index(link_name), f.parentJoint,
+                                        f.placement.act(a), f.placement.act(b), r))
+    if not capsules:
+        capsules = _chain_capsules(model, link_names, body_frames, ee, radius)
+
+    srs = None
+    if srs_frames is not None:
+        pts = []
+        for label, fname in zip(("shoulder", "elbow", "wrist"), srs_frames, strict=True):
+            if not model.existFrame(fname):
+                raise UnknownNameError(f"srs_frames {label} frame", fname,
+                                       [f.name for f in model.frames][1:])
+            f = model.frames[model.getFrameId(fname)]
+            pts.append((int(f.parentJoint), f.placement.translation.copy()))
+        srs = SRSPoints(*pts)
+
+    return RobotParts(
+        name=name or model.name or path.stem,
+        model=model,
+        link_names=link_names,
+        link_frames=body_frames,
+        ee_frame=ee,
+        q_min=_finite_or_inf(model.lowerPositionLimit),
+        q_max=_finite_or_inf(model.upperPositionLimit),
+        dq_max=_finite_or_inf(model.velocityLimit, positive=True),
+        tau_max=_finite_or_inf(model.effortLimit, positive=True),
+        viscous=np.array(getattr(model, "damping", np.zeros(model.nv)), dtype=float),
+        coulomb=np.zeros(model.nv) if not hasattr(model, "friction")
+        else np.array(model.friction, dtype=float),
+        coulomb_eps=coulomb_eps,
+        capsules=capsules,
+        task=task,  # type: ignore[arg-type]
+        srs=srs,
+        convention="urdf",
+        source=source or f"URDF {path.name}",
+    )
+
+
+def _chain_capsules(model: pin.Model, link_names: list[str], body_frames: list[int],
+                    ee: int, radius: float) -> list[LinkCapsule]:
+    """Capsules from each joint's origin to its children's origins (and to the end effector)."""
+    link_of_joint = {}
+    for k, fid in enumerate(body_frames):
+        link_of_joint.setdefault(model.frames[fid].parentJoint, k)
+    out = []
+    for j in range(1, model.njoints):
+        parent = model.parents[j]
+        p = model.jointPlacements[j].translation
+        if np.linalg.norm(p) > 1e-9:
+            out.append(LinkCapsule(link_of_joint.get(parent, 0), parent, np.zeros(3), p.copy(),
+                                   radius))
+    f = model.frames[ee]
+    if np.linalg.norm(f.placement.translation) > 1e-9:
+        out.append(LinkCapsule(link_of_joint.get(f.parentJoint, 0), f.parentJoint, np.zeros(3),
+                               f.placement.translation.copy(), radius))
+    return out
+
+
+def _origin(M: pin.SE3) -> str:
+    rpy = pin.rpy.matrixToRpy(M.rotation)
+    return (f'<origin xyz="{" ".join(repr(float(x)) for x in M.translation)}" '
+            f'rpy="{" ".join(repr(float(x)) for x in rpy)}"/>')
+
+
+def to_urdf(robot: Robot) -> str:
+    """URDF text of ``robot``: one link per joint body, capsules as collision cylinders.
+
+    Links are named ``<link name>`` of the joint's first body frame; the end effector
+    is a fixed child link ``ee``. Inertia is written about the COM in the joint frame.
+    """
+    model = robot.model
+    jname = {j: model.names[j] for j in range(model.njoints)}
+    lname = {0: "base"}
+    for k, fid in enumerate(robot._link_frames):
+        lname.setdefault(model.frames[fid].parentJoint, robot.link_names[k])
+    out = [f'<?xml version="1.0"?>\n<robot name="{robot.name}">']
+
+    def link_xml(j: int) -> str:
+        parts = [f'  <link name="{lname[j]}">']
+        if j > 0:
+            I = model.inertias[j]
+            c = I.inertia
+            parts.append(
+                f'    <inertial><origin xyz="{" ".join(repr(float(x)) for x in I.lever)}" '
+                f'rpy="0 0 0"/><mass value="{float(I.mass)!r}"/>'
+                f'<inertia ixx="{float(c[0, 0])!r}" ixy="{float(c[0, 1])!r}" ixz="{float(c[0, 2])!r}" '
+                f'iyy="{float(c[1, 1])!r}" iyz="{float(c[1, 2])!r}" izz="{float(c[2, 2])!r}"/></inertial>')
+        for cap in robot.capsules:
+            if cap.joint != j:
+                continue
+            axis = cap.b - cap.a
+            length = float(np.linalg.norm(axis))
+            z = axis / length if length > 1e-12 else np.array([0.0, 0.0, 1.0])
+            x = np.cross(z, [1.0, 0.0, 0.0])
+            if np.linalg.norm(x) < 1e-6:
+                x = np.cross(z, [0.0, 1.0, 0.0])
+            x /= np.linalg.norm(x)
+            R = np.column_stack([x, np.cross(z, x), z])
+            origin = _origin(pin.SE3(R, 0.5 * (cap.a + cap.b)))
+            parts.append(f'    <collision>{origin}<geometry><cylinder radius="{float(cap.radius)!r}" '
+                         f'length="{float(length)!r}"/></geometry></collision>')
+        parts.append("  </link>")
+        return "\n".join(parts)
+
+    out.append(link_xml(0))
+    from elbowroom.robot.mujoco_export import _axis
+
+    for j in range(1, model.njoints):
+        kind, axis = _axis(model.joints[j])
+        i = model.joints[j].idx_v
+        jtype = "prismatic" if kind == "slide" else "revolute"
+        lo, hi = robot.q_min[i], robot.q_max[i]
+        if jtype == "revolute" and not (math.isfinite(lo) and math.isfinite(hi)):
+            jtype = "continuous"
+        limit = (f'<limit lower="{float(lo)!r}" upper="{float(hi)!r}" ' if math.isfinite(lo) and math.isfinite(hi)
+                 else "<limit ")
+        eff = robot.tau_max[i] if math.isfinite(robot.tau_max[i]) else 0.0
+        vel = robot.dq_max[i] if math.isfinite(robot.dq_max[i]) else 0.0
+        out.append(link_xml(j))
+        out.append(
+            f'  <joint name="{jname[j]}" type="{jtype}"><parent link="{lname[model.parents[j]]}"/>'
+            f'<child link="{lname[j]}"/>{_origin(model.jointPlacements[j])}'
+            f'<axis xyz="{" ".join(repr(float(x)) for x in axis)}"/>'
+            f'{limit}effort="{float(eff)!r}" velocity="{float(vel)!r}"/>'
+            f'<dynamics damping="{float(robot.viscous[i])!r}" friction="{float(robot.coulomb[i])!r}"/></joint>')
+    ee = model.frames[robot._ee]
+    out.append('  <link name="ee"/>')
+    out.append(f'  <joint name="ee_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'
+               f'<child link="ee"/>{_origin(ee.placement)}</joint>')
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
