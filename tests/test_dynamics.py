@@ -11,8 +11,7 @@ import elbowroom as er
 N_CONFIGS = 50
 
 
-def test_mass_matrix_symmetric_positive_definite(robot: er.Robot,
-                                                 rng: np.random.Generator) -> None:
+def test_mass_matrix_symmetric_positive_definite(robot: er.Robot, rng: np.random.Generator) -> None:
     for _ in range(N_CONFIGS):
         M = robot.mass_matrix(robot.random_configuration(rng))
         np.testing.assert_array_equal(M, M.T)
@@ -37,13 +36,15 @@ def test_mdot_minus_2c_is_skew_symmetric(robot: er.Robot, rng: np.random.Generat
 def test_bias_is_coriolis_plus_gravity(robot: er.Robot, rng: np.random.Generator) -> None:
     q = robot.random_configuration(rng)
     dq = rng.normal(size=robot.n)
-    np.testing.assert_allclose(robot.bias(q, dq), robot.coriolis(q, dq) + robot.gravity(q),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        robot.bias(q, dq), robot.coriolis(q, dq) + robot.gravity(q), atol=1e-12
+    )
     np.testing.assert_allclose(robot.bias(q, np.zeros(robot.n)), robot.gravity(q), atol=1e-12)
 
 
-def test_forward_and_inverse_dynamics_are_inverse(robot: er.Robot,
-                                                  rng: np.random.Generator) -> None:
+def test_forward_and_inverse_dynamics_are_inverse(
+    robot: er.Robot, rng: np.random.Generator
+) -> None:
     for _ in range(10):
         q = robot.random_configuration(rng)
         dq = rng.normal(size=robot.n)
@@ -51,8 +52,11 @@ def test_forward_and_inverse_dynamics_are_inverse(robot: er.Robot,
         tau = robot.inverse_dynamics(q, dq, ddq)
         np.testing.assert_allclose(robot.forward_dynamics(q, dq, tau), ddq, atol=1e-9)
         # M q'' + C q' + G = tau without friction
-        np.testing.assert_allclose(robot.mass_matrix(q) @ ddq + robot.bias(q, dq),
-                                   robot.inverse_dynamics(q, dq, ddq, friction=False), atol=1e-10)
+        np.testing.assert_allclose(
+            robot.mass_matrix(q) @ ddq + robot.bias(q, dq),
+            robot.inverse_dynamics(q, dq, ddq, friction=False),
+            atol=1e-10,
+        )
 
 
 def test_matches_mujoco_on_exported_model(robot: er.Robot, rng: np.random.Generator) -> None:
@@ -80,13 +84,42 @@ def test_matches_mujoco_on_exported_model(robot: er.Robot, rng: np.random.Genera
 
 def test_mujoco_export_carries_limits_armature_damping(robots: dict[str, er.Robot]) -> None:
     robot = er.Robot.from_dh(
-        [dict(d=0.2, a=0.0, alpha=-np.pi / 2, q_min=-1.0, q_max=1.5, tau_max=30, mass=1.0,
-              inertia=[0.01, 0.01, 0.01, 0, 0, 0], viscous=0.3, coulomb=0.2, armature=0.05),
-         dict(d=0.0, a=0.3, alpha=0.0, tau_max=10, mass=0.5, com=[-0.15, 0, 0],
-              inertia=[0.001, 0.004, 0.004, 0, 0, 0]),
-         dict(d=0.0, a=0.2, alpha=0.0, type="prismatic", q_min=0.0, q_max=0.1, mass=0.2,
-              inertia=[1e-4, 1e-4, 1e-4, 0, 0, 0])],
-        name="three")
+        [
+            dict(
+                d=0.2,
+                a=0.0,
+                alpha=-np.pi / 2,
+                q_min=-1.0,
+                q_max=1.5,
+                tau_max=30,
+                mass=1.0,
+                inertia=[0.01, 0.01, 0.01, 0, 0, 0],
+                viscous=0.3,
+                coulomb=0.2,
+                armature=0.05,
+            ),
+            dict(
+                d=0.0,
+                a=0.3,
+                alpha=0.0,
+                tau_max=10,
+                mass=0.5,
+                com=[-0.15, 0, 0],
+                inertia=[0.001, 0.004, 0.004, 0, 0, 0],
+            ),
+            dict(
+                d=0.0,
+                a=0.2,
+                alpha=0.0,
+                type="prismatic",
+                q_min=0.0,
+                q_max=0.1,
+                mass=0.2,
+                inertia=[1e-4, 1e-4, 1e-4, 0, 0, 0],
+            ),
+        ],
+        name="three",
+    )
     m = robot.to_mujoco(timestep=0.002, integrator="RK4")
     assert m.opt.timestep == 0.002
     np.testing.assert_allclose(m.jnt_range[0], [-1.0, 1.5])
@@ -104,15 +137,27 @@ def test_mujoco_export_carries_limits_armature_damping(robots: dict[str, er.Robo
 
 def test_friction_law(rng: np.random.Generator) -> None:
     robot = er.Robot.from_dh(
-        [dict(d=0.1, a=0.0, alpha=0.0, mass=1.0, inertia=[0.01, 0.01, 0.01], viscous=0.5,
-              coulomb=2.0)], coulomb_eps=0.05)
+        [
+            dict(
+                d=0.1,
+                a=0.0,
+                alpha=0.0,
+                mass=1.0,
+                inertia=[0.01, 0.01, 0.01],
+                viscous=0.5,
+                coulomb=2.0,
+            )
+        ],
+        coulomb_eps=0.05,
+    )
     dq = np.array([0.3])
     np.testing.assert_allclose(robot.friction(dq), 0.5 * 0.3 + 2.0 * np.tanh(0.3 / 0.05))
 
 
 @pytest.mark.parametrize("name", ["seed7", "seed5", "panda", "iiwa14"])
-def test_torque_free_motion_conserves_energy(name: str, robots: dict[str, er.Robot],
-                                             rng: np.random.Generator) -> None:
+def test_torque_free_motion_conserves_energy(
+    name: str, robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     """RK4 at 0.1 ms for 1 s under gravity: |E(t) - E(0)| <= 1e-6 of the largest kinetic energy."""
     robot = robots[name]
     q = robot.random_configuration(rng, margin=0.3)
@@ -126,7 +171,7 @@ def test_torque_free_motion_conserves_energy(name: str, robots: dict[str, er.Rob
     e0 = sum(robot.energy(q, dq))
     drift = 0.0
     kmax = 0.0
-    for _ in range(int(round(1.0 / dt))):
+    for _ in range(round(1.0 / dt)):
         k1q, k1v = dq, f(q, dq)
         k2q, k2v = dq + 0.5 * dt * k1v, f(q + 0.5 * dt * k1q, dq + 0.5 * dt * k1v)
         k3q, k3v = dq + 0.5 * dt * k2v, f(q + 0.5 * dt * k2q, dq + 0.5 * dt * k2v)

@@ -10,8 +10,9 @@ import elbowroom as er
 
 
 @pytest.mark.parametrize("name", ["seed7", "iiwa14"])
-def test_closed_form_recovers_pose_and_arm_angle(name: str, robots: dict[str, er.Robot],
-                                                 rng: np.random.Generator) -> None:
+def test_closed_form_recovers_pose_and_arm_angle(
+    name: str, robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     """1000 random reachable (pose, psi) pairs within limits: every branch returned is exact
     to 1e-9 in pose and psi, and the configuration that made the pose is among them."""
     robot = robots[name]
@@ -42,8 +43,11 @@ def test_closed_form_recovers_pose_and_arm_angle(name: str, robots: dict[str, er
 def test_closed_form_gives_eight_branches_without_limits(rng: np.random.Generator) -> None:
     robot = er.load_robot("seed7")
     free = er.Robot.from_dh(
-        [dict(d=r.d, a=r.a, alpha=r.alpha, mass=1.0, inertia=[0.01, 0.01, 0.01])
-         for r in robot.dh_rows])
+        [
+            dict(d=r.d, a=r.a, alpha=r.alpha, mass=1.0, inertia=[0.01, 0.01, 0.01])
+            for r in robot.dh_rows
+        ]
+    )
     q = np.array([0.3, 0.7, -0.4, 1.1, 0.5, -0.8, 0.2])
     T = free.fk(q)
     sols = free.ik_branches(T, free.arm_angle(q))
@@ -77,8 +81,9 @@ def test_unreachable_pose_raises(robots: dict[str, er.Robot]) -> None:
 
 
 @pytest.mark.parametrize("name", ["seed7", "panda", "iiwa14", "seed5"])
-def test_numerical_ik_reaches_random_targets(name: str, robots: dict[str, er.Robot],
-                                             rng: np.random.Generator) -> None:
+def test_numerical_ik_reaches_random_targets(
+    name: str, robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     robot = robots[name]
     for _ in range(10):
         q = robot.random_configuration(rng)
@@ -91,8 +96,9 @@ def test_numerical_ik_reaches_random_targets(name: str, robots: dict[str, er.Rob
             assert sol.orientation_error < 1e-9
 
 
-def test_numerical_ik_with_arm_angle_on_modified_task(robots: dict[str, er.Robot],
-                                                      rng: np.random.Generator) -> None:
+def test_numerical_ik_with_arm_angle_on_modified_task(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     """The arm-angle row in the numerical solver (used for SRS arms from URDF)."""
     robot = robots["iiwa14"]
     from elbowroom.robot.ik import solve_ik

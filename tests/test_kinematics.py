@@ -40,8 +40,9 @@ def test_position_task_rows(robot: er.Robot, rng: np.random.Generator) -> None:
     assert robot.jacobian_dot_times_v(q, np.ones(robot.n), "position").shape == (3,)
 
 
-def test_point_jacobian_matches_finite_differences(robot: er.Robot,
-                                                   rng: np.random.Generator) -> None:
+def test_point_jacobian_matches_finite_differences(
+    robot: er.Robot, rng: np.random.Generator
+) -> None:
     worst = 0.0
     for _ in range(N_CONFIGS):
         q = robot.random_configuration(rng)
@@ -58,20 +59,23 @@ def test_point_jacobian_matches_finite_differences(robot: er.Robot,
         worst = max(worst, float(np.abs(J - fd).max()))
         # The same point given in world coordinates gives the same Jacobian.
         p_world = (robot.link_pose(q, link) @ np.append(point, 1.0))[:3]
-        np.testing.assert_allclose(robot.point_jacobian(q, robot.link_names[link], p_world,
-                                                        world=True), J, atol=1e-14)
+        np.testing.assert_allclose(
+            robot.point_jacobian(q, robot.link_names[link], p_world, world=True), J, atol=1e-14
+        )
     assert worst < 1e-6, worst
 
 
 def test_point_jacobian_at_ee_equals_linear_rows(robot: er.Robot, rng: np.random.Generator) -> None:
     q = robot.random_configuration(rng)
     p = robot.fk(q)[:3, 3]
-    np.testing.assert_allclose(robot.point_jacobian(q, robot.n, p, world=True),
-                               robot.jacobian(q)[:3], atol=1e-13)
+    np.testing.assert_allclose(
+        robot.point_jacobian(q, robot.n, p, world=True), robot.jacobian(q)[:3], atol=1e-13
+    )
 
 
-def test_arm_angle_jacobian_matches_finite_differences(robots: dict[str, er.Robot],
-                                                       rng: np.random.Generator) -> None:
+def test_arm_angle_jacobian_matches_finite_differences(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     for name in ("seed7", "iiwa14"):
         robot = robots[name]
         worst = 0.0
@@ -100,7 +104,9 @@ def test_drift_term_matches_finite_differences(robot: er.Robot, rng: np.random.G
     assert worst < 1e-5, worst
 
 
-def test_link_poses_and_capsules_follow_the_links(robot: er.Robot, rng: np.random.Generator) -> None:
+def test_link_poses_and_capsules_follow_the_links(
+    robot: er.Robot, rng: np.random.Generator
+) -> None:
     q = robot.random_configuration(rng)
     poses = robot.link_poses(q)
     assert poses.shape == (len(robot.link_names), 4, 4)
@@ -111,7 +117,8 @@ def test_link_poses_and_capsules_follow_the_links(robot: er.Robot, rng: np.rando
     # Capsule lengths are invariant under motion.
     q2 = robot.random_configuration(rng)
     a2, b2, _ = robot.capsules_world(q2)
-    np.testing.assert_allclose(np.linalg.norm(b - a, axis=1), np.linalg.norm(b2 - a2, axis=1),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(b - a, axis=1), np.linalg.norm(b2 - a2, axis=1), atol=1e-12
+    )
     # The chain of capsules ends at the end effector.
     assert np.min(np.linalg.norm(b - robot.fk(q)[:3, 3], axis=1)) < 1e-12

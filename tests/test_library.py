@@ -23,22 +23,31 @@ SPEC_SEED7 = [
 
 def std_dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0, sa, ca, d],
-                     [0, 0, 0, 1.0]])
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0, sa, ca, d],
+            [0, 0, 0, 1.0],
+        ]
+    )
 
 
 def mod_dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st, 0, a],
-                     [st * ca, ct * ca, -sa, -d * sa],
-                     [st * sa, ct * sa, ca, d * ca],
-                     [0, 0, 0, 1.0]])
+    return np.array(
+        [
+            [ct, -st, 0, a],
+            [st * ca, ct * ca, -sa, -d * sa],
+            [st * sa, ct * sa, ca, d * ca],
+            [0, 0, 0, 1.0],
+        ]
+    )
 
 
-def chain(q: np.ndarray, rows: list[tuple[float, float, float]], kind: str,
-          tool: np.ndarray | None = None) -> list[np.ndarray]:
+def chain(
+    q: np.ndarray, rows: list[tuple[float, float, float]], kind: str, tool: np.ndarray | None = None
+) -> list[np.ndarray]:
     """World frames 0..n of a DH chain (rows of (d, a, alpha))."""
     frames = [np.eye(4)]
     for qi, (d, a, alpha) in zip(q, rows, strict=True):
@@ -70,8 +79,9 @@ def spec_dynamics(q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return M, G
 
 
-def test_seed7_matches_spec_kinematics(robots: dict[str, er.Robot],
-                                       rng: np.random.Generator) -> None:
+def test_seed7_matches_spec_kinematics(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     robot = robots["seed7"]
     for _ in range(100):
         q = robot.random_configuration(rng)
@@ -86,8 +96,7 @@ def test_seed7_matches_spec_kinematics(robots: dict[str, er.Robot],
         np.testing.assert_allclose(W, frames[5][:3, 3], atol=1e-14)
 
 
-def test_seed7_matches_spec_dynamics(robots: dict[str, er.Robot],
-                                     rng: np.random.Generator) -> None:
+def test_seed7_matches_spec_dynamics(robots: dict[str, er.Robot], rng: np.random.Generator) -> None:
     """M and G from SPEC's literal table (link 1 Izz = 0.110 included) equal the model's."""
     robot = robots["seed7"]
     for _ in range(50):
@@ -104,16 +113,18 @@ def test_seed7_limits_and_masses(robots: dict[str, er.Robot]) -> None:
     np.testing.assert_allclose(robot.q_min, -robot.q_max)
     np.testing.assert_allclose(robot.dq_max, 2.0)
     np.testing.assert_allclose(robot.tau_max, [100, 100, 60, 60, 20, 20, 20])
-    np.testing.assert_allclose([robot.model.inertias[j].mass for j in range(1, 8)],
-                               [r[3] for r in SPEC_SEED7])
+    np.testing.assert_allclose(
+        [robot.model.inertias[j].mass for j in range(1, 8)], [r[3] for r in SPEC_SEED7]
+    )
     np.testing.assert_allclose(robot.model.gravity.linear, [0, 0, -9.81])
     assert robot.task == "pose" and robot.n - robot.m == 1
     radii = [c.radius for c in robot.capsules]
     assert min(radii) >= 0.04 and max(radii) <= 0.05
 
 
-def test_seed5_is_the_first_five_joints_with_a_position_task(robots: dict[str, er.Robot],
-                                                             rng: np.random.Generator) -> None:
+def test_seed5_is_the_first_five_joints_with_a_position_task(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     s5, s7 = robots["seed5"], robots["seed7"]
     assert s5.n == 5 and s5.task == "position" and s5.m == 3
     tool = np.eye(4)
@@ -123,11 +134,19 @@ def test_seed5_is_the_first_five_joints_with_a_position_task(robots: dict[str, e
         np.testing.assert_allclose(s5.fk(q7[:5]), s7.link_pose(q7, 5) @ tool, atol=1e-14)
 
 
-def test_panda_matches_franka_modified_dh(robots: dict[str, er.Robot],
-                                          rng: np.random.Generator) -> None:
+def test_panda_matches_franka_modified_dh(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
     robot = robots["panda"]
-    rows = [(0.333, 0, 0), (0, 0, -PI / 2), (0.316, 0, PI / 2), (0, 0.0825, PI / 2),
-            (0.384, -0.0825, -PI / 2), (0, 0, PI / 2), (0, 0.088, PI / 2)]
+    rows = [
+        (0.333, 0, 0),
+        (0, 0, -PI / 2),
+        (0.316, 0, PI / 2),
+        (0, 0.0825, PI / 2),
+        (0.384, -0.0825, -PI / 2),
+        (0, 0, PI / 2),
+        (0, 0.088, PI / 2),
+    ]
     flange = mod_dh(0.0, 0.107, 0.0, 0.0)
     for _ in range(100):
         q = robot.random_configuration(rng)
@@ -145,8 +164,15 @@ def test_panda_matches_franka_modified_dh(robots: dict[str, er.Robot],
 
 def test_iiwa14_matches_standard_dh(robots: dict[str, er.Robot], rng: np.random.Generator) -> None:
     robot = robots["iiwa14"]
-    rows = [(0.36, 0, -PI / 2), (0, 0, PI / 2), (0.42, 0, PI / 2), (0, 0, -PI / 2),
-            (0.40, 0, -PI / 2), (0, 0, PI / 2), (0.126, 0, 0)]
+    rows = [
+        (0.36, 0, -PI / 2),
+        (0, 0, PI / 2),
+        (0.42, 0, PI / 2),
+        (0, 0, -PI / 2),
+        (0.40, 0, -PI / 2),
+        (0, 0, PI / 2),
+        (0.126, 0, 0),
+    ]
     for _ in range(100):
         q = robot.random_configuration(rng)
         np.testing.assert_allclose(robot.fk(q), chain(q, rows, "standard")[-1], atol=1e-14)

@@ -54,14 +54,29 @@ def robots() -> None:
     from elbowroom.robot.library import BUILTINS
 
     table = Table(title="built-in robots", show_lines=False)
-    for col in ("name", "joints", "task", "redundancy", "reach [m]", "arm angle", "description",
-                "parameters from"):
+    for col in (
+        "name",
+        "joints",
+        "task",
+        "redundancy",
+        "reach [m]",
+        "arm angle",
+        "description",
+        "parameters from",
+    ):
         table.add_column(col, overflow="fold")
     for entry in BUILTINS.values():
         r = entry.factory()
-        table.add_row(entry.name, str(r.n), f"{r.task} ({r.m})", str(r.n - r.m),
-                      f"{reach(r):.3f}", "yes" if r.srs is not None else "no",
-                      entry.summary, entry.source)
+        table.add_row(
+            entry.name,
+            str(r.n),
+            f"{r.task} ({r.m})",
+            str(r.n - r.m),
+            f"{reach(r):.3f}",
+            "yes" if r.srs is not None else "no",
+            entry.summary,
+            entry.source,
+        )
     Console(width=160).print(table)
 
 

@@ -7,5 +7,13 @@ from elbowroom.robot.loader import load_robot, robot_from_table
 from elbowroom.robot.model import Robot
 from elbowroom.robot.parts import LinkCapsule
 
-__all__ = ["BUILTINS", "DHJoint", "DHRobotSpec", "IKSolution", "LinkCapsule", "Robot",
-           "load_robot", "robot_from_table"]
+__all__ = [
+    "BUILTINS",
+    "DHJoint",
+    "DHRobotSpec",
+    "IKSolution",
+    "LinkCapsule",
+    "Robot",
+    "load_robot",
+    "robot_from_table",
+]

@@ -189,7 +189,7 @@ def srs_ik_branches(robot: Robot, pose: Any, psi: float, q0: Any = None) -> list
     L1, L2 = abs(d3), abs(d5)
     w = W - S
     L = float(np.linalg.norm(w))
-    if L < 1e-12 or L > L1 + L2 + 1e-12 or L < abs(L1 - L2) - 1e-12:
+    if L < 1e-12 or L > L1 + L2 + 1e-12 or abs(L1 - L2) - 1e-12 > L:
         return []
     u = w / L
     cos_beta = max(-1.0, min(1.0, (L1 * L1 + L * L - L2 * L2) / (2 * L1 * L)))
@@ -216,8 +216,9 @@ def srs_ik_branches(robot: Robot, pose: Any, psi: float, q0: Any = None) -> list
                 theta = np.array([t1, t2, t3, t4, t5, t6, t7])
                 q = np.empty(7)
                 for i in range(7):
-                    qi = _wrap_into_limits(theta[i] - theta0[i], robot.q_min[i],
-                                           robot.q_max[i], ref[i])
+                    qi = _wrap_into_limits(
+                        theta[i] - theta0[i], robot.q_min[i], robot.q_max[i], ref[i]
+                    )
                     if qi is None:
                         break
                     q[i] = qi
@@ -226,8 +227,16 @@ def srs_ik_branches(robot: Robot, pose: Any, psi: float, q0: Any = None) -> list
                     if pe > 1e-6 or oe > 1e-6:
                         continue  # numerically degenerate branch
                     branch = tuple(1 if x >= 0 else -1 for x in (t2, t4, t6))
-                    solutions.append(IKSolution(q=q, position_error=pe, orientation_error=oe,
-                                                arm_angle=arm_angle(robot, q), iterations=0,
-                                                method="closed-form", branch=branch))
+                    solutions.append(
+                        IKSolution(
+                            q=q,
+                            position_error=pe,
+                            orientation_error=oe,
+                            arm_angle=arm_angle(robot, q),
+                            iterations=0,
+                            method="closed-form",
+                            branch=branch,
+                        )
+                    )
     solutions.sort(key=lambda s: float(np.linalg.norm(s.q - ref)))
     return solutions

@@ -44,8 +44,14 @@ class TransformSpec(_Strict):
     def matrix(self) -> np.ndarray:
         """The (4, 4) homogeneous matrix."""
         r, p, y = self.rpy
-        cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                                  math.cos(y), math.sin(y))
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(r),
+            math.sin(r),
+            math.cos(p),
+            math.sin(p),
+            math.cos(y),
+            math.sin(y),
+        )
         rot = np.array(
             [
                 [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -235,4 +241,3 @@ def parse_dh_spec(data: Mapping[str, Any] | DHRobotSpec, prefix: str = "robot") 
         return DHRobotSpec.model_validate(dict(data))
     except ValidationError as exc:
         raise _model_error(exc, prefix) from None
-

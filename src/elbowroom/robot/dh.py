@@ -81,7 +81,9 @@ def _se3(T: np.ndarray) -> pin.SE3:
     return pin.SE3(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
-def _segments(p0: np.ndarray, corner: np.ndarray, p1: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def _segments(
+    p0: np.ndarray, corner: np.ndarray, p1: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray]]:
     out = []
     for a, b in ((p0, corner), (corner, p1)):
         if np.linalg.norm(b - a) > _MIN_SEGMENT:
@@ -140,16 +142,24 @@ def build_dh(spec: DHRobotSpec) -> RobotParts:
         jmodel = pin.JointModelRZ() if row.kind == "revolute" else pin.JointModelPZ()
         name = jspec.name or f"joint{i + 1}"
         jid = model.addJoint(parent, jmodel, _se3(placement), name)
-        inertia = pin.Inertia(jspec.mass, np.array(jspec.com, dtype=float), np.asarray(jspec.inertia))
+        inertia = pin.Inertia(
+            jspec.mass, np.array(jspec.com, dtype=float), np.asarray(jspec.inertia)
+        )
         model.appendBodyToJoint(jid, inertia, _se3(link_in_joint))
         model.armature[jid - 1] = jspec.armature
-        for attr, arr in (("lowerPositionLimit", q_min), ("upperPositionLimit", q_max),
-                          ("velocityLimit", dq_max), ("effortLimit", tau_max)):
+        for attr, arr in (
+            ("lowerPositionLimit", q_min),
+            ("upperPositionLimit", q_max),
+            ("velocityLimit", dq_max),
+            ("effortLimit", tau_max),
+        ):
             vec = getattr(model, attr)
             vec[jid - 1] = float(np.clip(arr[i], -1e300, 1e300))
             setattr(model, attr, vec)
         link_frames.append(
-            model.addFrame(pin.Frame(f"link{i + 1}", jid, 0, _se3(link_in_joint), pin.FrameType.BODY))
+            model.addFrame(
+                pin.Frame(f"link{i + 1}", jid, 0, _se3(link_in_joint), pin.FrameType.BODY)
+            )
         )
         parent = jid
 
@@ -217,8 +227,9 @@ def is_srs_standard(convention: str, rows: list[DHRow]) -> bool:
     return all(abs(abs(math.sin(r.alpha)) - 1.0) < 1e-12 for r in rows[:6])
 
 
-def _detect_srs(convention: str, rows: list[DHRow],
-                fixed: list[tuple[np.ndarray, np.ndarray]]) -> SRSPoints | None:
+def _detect_srs(
+    convention: str, rows: list[DHRow], fixed: list[tuple[np.ndarray, np.ndarray]]
+) -> SRSPoints | None:
     if not is_srs_standard(convention, rows):
         return None
     # Shoulder S = origin of DH frame 1, elbow E = frame 3, wrist W = frame 5; DH frame

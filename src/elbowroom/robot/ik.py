@@ -69,9 +69,16 @@ def pose_error(T: np.ndarray, T_target: np.ndarray) -> tuple[float, float]:
     return pe, oe
 
 
-def _numerical(robot: Robot, T: np.ndarray, q_start: np.ndarray, rows: slice,
-               psi: float | None, tol: float, max_iter: int, lam0: float
-               ) -> tuple[np.ndarray, float, int]:
+def _numerical(
+    robot: Robot,
+    T: np.ndarray,
+    q_start: np.ndarray,
+    rows: slice,
+    psi: float | None,
+    tol: float,
+    max_iter: int,
+    lam0: float,
+) -> tuple[np.ndarray, float, int]:
     from elbowroom.robot.armangle import arm_angle_jacobian
 
     q = q_start.copy()
@@ -127,8 +134,11 @@ def solve_ik(
     if arm_angle is not None and not math.isfinite(arm_angle):
         raise InputError("arm_angle", arm_angle, "expected a finite angle [rad] or None")
     ref = None if q0 is None else robot.check_q(q0, "q0")
-    if (arm_angle is not None and rows == slice(0, 6)
-            and is_srs_standard(robot.convention, list(robot.dh_rows))):
+    if (
+        arm_angle is not None
+        and rows == slice(0, 6)
+        and is_srs_standard(robot.convention, list(robot.dh_rows))
+    ):
         sols = srs_ik_branches(robot, T, arm_angle, q0=ref)
         if not sols:
             raise UnreachableError(
@@ -141,8 +151,9 @@ def solve_ik(
         from elbowroom.robot.armangle import require_srs
 
         require_srs(robot)
-    mid = np.where(np.isfinite(robot.q_min) & np.isfinite(robot.q_max),
-                   0.5 * (robot.q_min + robot.q_max), 0.0)
+    mid = np.where(
+        np.isfinite(robot.q_min) & np.isfinite(robot.q_max), 0.5 * (robot.q_min + robot.q_max), 0.0
+    )
     start = mid if ref is None else ref
     rng = np.random.default_rng(seed)
     best = (start, math.inf, 0)
@@ -164,5 +175,11 @@ def solve_ik(
         )
     pe, oe = pose_error(robot.fk(q), T)
     psi = robot.arm_angle(q) if robot.srs is not None else None
-    return IKSolution(q=q, position_error=pe, orientation_error=oe if rows == slice(0, 6) else 0.0,
-                      arm_angle=psi, iterations=total, method="numerical")
+    return IKSolution(
+        q=q,
+        position_error=pe,
+        orientation_error=oe if rows == slice(0, 6) else 0.0,
+        arm_angle=psi,
+        iterations=total,
+        method="numerical",
+    )

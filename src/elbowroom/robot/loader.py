@@ -11,12 +11,23 @@ from elbowroom.errors import ModelError, UnknownNameError
 from elbowroom.robot.library import BUILTINS, builtin
 from elbowroom.robot.model import Robot
 
-_URDF_KEYS = {"urdf", "ee_frame", "locked_joints", "srs_frames", "name", "task", "radius",
-              "coulomb_eps", "gravity", "source"}
+_URDF_KEYS = {
+    "urdf",
+    "ee_frame",
+    "locked_joints",
+    "srs_frames",
+    "name",
+    "task",
+    "radius",
+    "coulomb_eps",
+    "gravity",
+    "source",
+}
 
 
-def robot_from_table(table: Mapping[str, Any], base_dir: Path | None = None,
-                     prefix: str = "robot") -> Robot:
+def robot_from_table(
+    table: Mapping[str, Any], base_dir: Path | None = None, prefix: str = "robot"
+) -> Robot:
     """A robot from a TOML ``[robot]`` table.
 
     Three forms: ``builtin = "seed7"`` (with optional overrides such as ``task``),
@@ -37,19 +48,26 @@ def robot_from_table(table: Mapping[str, Any], base_dir: Path | None = None,
     if "urdf" in data:
         unknown = sorted(set(data) - _URDF_KEYS)
         if unknown:
-            raise ModelError(f"{prefix}.{unknown[0]}", data[unknown[0]],
-                             f"unknown key for a URDF robot; known: {', '.join(sorted(_URDF_KEYS))}")
+            raise ModelError(
+                f"{prefix}.{unknown[0]}",
+                data[unknown[0]],
+                f"unknown key for a URDF robot; known: {', '.join(sorted(_URDF_KEYS))}",
+            )
         if "ee_frame" not in data:
-            raise ModelError(f"{prefix}.ee_frame", None,
-                             "required for a URDF robot: name the end-effector frame")
+            raise ModelError(
+                f"{prefix}.ee_frame", None, "required for a URDF robot: name the end-effector frame"
+            )
         path = Path(data.pop("urdf"))
         if base_dir is not None and not path.is_absolute():
             path = base_dir / path
         srs = data.pop("srs_frames", None)
         return Robot.from_urdf(path, srs_frames=tuple(srs) if srs else None, **data)
     if "joints" not in data:
-        raise ModelError(prefix, table,
-                         "expected builtin = NAME, urdf = PATH, or a DH table with [[robot.joints]]")
+        raise ModelError(
+            prefix,
+            table,
+            "expected builtin = NAME, urdf = PATH, or a DH table with [[robot.joints]]",
+        )
     return Robot.from_dh(data.pop("joints"), **data)
 
 
@@ -66,8 +84,9 @@ def load_robot(name_or_path: str | Path, **options: Any) -> Robot:
     path = Path(text)
     if path.suffix.lower() == ".urdf":
         if "ee_frame" not in options:
-            raise ModelError("ee_frame", None,
-                             f"required to load {path.name}: name the end-effector frame")
+            raise ModelError(
+                "ee_frame", None, f"required to load {path.name}: name the end-effector frame"
+            )
         return Robot.from_urdf(path, **options)
     if path.suffix.lower() == ".toml":
         if not path.is_file():

@@ -59,18 +59,32 @@ class Robot:
         self.tool = parts.tool.copy()
         self.source = parts.source
         self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
-        for arr in (self.q_min, self.q_max, self.dq_max, self.tau_max, self.viscous,
-                    self.coulomb, self.armature, self.base, self.tool):
+        for arr in (
+            self.q_min,
+            self.q_max,
+            self.dq_max,
+            self.tau_max,
+            self.viscous,
+            self.coulomb,
+            self.armature,
+            self.base,
+            self.tool,
+        ):
             arr.flags.writeable = False
         self._srs_frames: tuple[int, int, int] | None = None
         if self.srs is not None:
             ids = []
-            for label, (joint, point) in zip(("shoulder", "elbow", "wrist"),
-                                             (self.srs.shoulder, self.srs.elbow, self.srs.wrist),
-                                             strict=True):
+            for label, (joint, point) in zip(
+                ("shoulder", "elbow", "wrist"),
+                (self.srs.shoulder, self.srs.elbow, self.srs.wrist),
+                strict=True,
+            ):
                 placement = pin.SE3(np.eye(3), np.asarray(point, dtype=float))
-                ids.append(self.model.addFrame(
-                    pin.Frame(label, int(joint), placement, pin.FrameType.OP_FRAME)))
+                ids.append(
+                    self.model.addFrame(
+                        pin.Frame(label, int(joint), placement, pin.FrameType.OP_FRAME)
+                    )
+                )
             self._srs_frames = (ids[0], ids[1], ids[2])
             self._data = self.model.createData()
 
@@ -127,8 +141,15 @@ class Robot:
         """
         from elbowroom.robot.urdf import build_urdf
 
-        return cls(build_urdf(Path(path), ee_frame=ee_frame, locked_joints=locked_joints,
-                              srs_frames=srs_frames, **options))
+        return cls(
+            build_urdf(
+                Path(path),
+                ee_frame=ee_frame,
+                locked_joints=locked_joints,
+                srs_frames=srs_frames,
+                **options,
+            )
+        )
 
     # --------------------------------------------------------------- validation
     def check_q(self, q: Any, name: str = "q") -> np.ndarray:
@@ -147,10 +168,14 @@ class Robot:
                 return self.link_names.index(link)
             except ValueError:
                 raise UnknownNameError("link", link, self.link_names) from None
-        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not (
-            0 <= int(link) < len(self.link_names)
+        if (
+            isinstance(link, bool)
+            or not isinstance(link, (int, np.integer))
+            or not (0 <= int(link) < len(self.link_names))
         ):
-            raise InputError("link", link, f"expected an index 0..{len(self.link_names) - 1} or a name")
+            raise InputError(
+                "link", link, f"expected an index 0..{len(self.link_names) - 1} or a name"
+            )
         return int(link)
 
     def _task_rows(self, task: Task | None) -> slice:
@@ -177,8 +202,9 @@ class Robot:
         """Pose of one link frame in the world, (4, 4)."""
         q = self.check_q(q)
         pin.forwardKinematics(self.model, self._data, q)
-        return pin.updateFramePlacement(self.model, self._data,
-                                        self._link_frames[self.link_index(link)]).homogeneous
+        return pin.updateFramePlacement(
+            self.model, self._data, self._link_frames[self.link_index(link)]
+        ).homogeneous
 
     def link_poses(self, q: Any) -> np.ndarray:
         """Poses of every link frame (``link_names`` order) in the world, (n_links, 4, 4)."""
@@ -192,7 +218,9 @@ class Robot:
         J = pin.computeFrameJacobian(self.model, self._data, q, self._ee, _LWA)
         return J[self._task_rows(task)].copy()
 
-    def point_jacobian(self, q: Any, link: int | str, point: Any, *, world: bool = False) -> np.ndarray:
+    def point_jacobian(
+        self, q: Any, link: int | str, point: Any, *, world: bool = False
+    ) -> np.ndarray:
         """Translational Jacobian (3, n) of a point rigidly attached to ``link``.
 
         ``point`` [m] is in the link's frame, or in world coordinates (at this ``q``)
@@ -246,9 +274,10 @@ class Robot:
         frames = require_srs(self)
         q = self.check_q(q)
         pin.forwardKinematics(self.model, self._data, q)
-        return tuple(  # type: ignore[return-value]
+        S, E, W = (
             pin.updateFramePlacement(self.model, self._data, f).translation.copy() for f in frames
         )
+        return S, E, W
 
     def arm_angle(self, q: Any) -> float:
         """Arm angle ``psi`` [rad] of an SRS arm (SPEC §8)."""
@@ -290,7 +319,9 @@ class Robot:
 
     def bias(self, q: Any, dq: Any) -> np.ndarray:
         """``C(q, dq) dq + G(q)`` (n,) [N m], no friction."""
-        return pin.nonLinearEffects(self.model, self._data, self.check_q(q), self.check_q(dq, "dq")).copy()
+        return pin.nonLinearEffects(
+            self.model, self._data, self.check_q(q), self.check_q(dq, "dq")
+        ).copy()
 
     def coriolis(self, q: Any, dq: Any) -> np.ndarray:
         """Coriolis and centrifugal torque ``C(q, dq) dq`` (n,) [N m]."""
@@ -311,8 +342,9 @@ class Robot:
         dq = self.check_q(dq, "dq")
         return self.viscous * dq + self.coulomb * np.tanh(dq / self.coulomb_eps)
 
-    def forward_dynamics(self, q: Any, dq: Any, tau: Any, tau_ext: Any = None,
-                         *, friction: bool = True) -> np.ndarray:
+    def forward_dynamics(
+        self, q: Any, dq: Any, tau: Any, tau_ext: Any = None, *, friction: bool = True
+    ) -> np.ndarray:
         """Joint acceleration from ``M q'' + C q' + d + G = tau + tau_ext``, (n,)."""
         q = self.check_q(q)
         dq = self.check_q(dq, "dq")
@@ -338,8 +370,9 @@ class Robot:
         return kinetic, float(pin.computePotentialEnergy(self.model, self._data, q))
 
     # ------------------------------------------------------------------- helpers
-    def random_configuration(self, rng: np.random.Generator | int | None = None,
-                             margin: float = 0.0) -> np.ndarray:
+    def random_configuration(
+        self, rng: np.random.Generator | int | None = None, margin: float = 0.0
+    ) -> np.ndarray:
         """Uniform random ``q`` within limits shrunk by ``margin`` (unbounded joints in [-pi, pi])."""
         gen = np.random.default_rng(rng)
         lo = np.where(np.isfinite(self.q_min), self.q_min, -np.pi) + margin

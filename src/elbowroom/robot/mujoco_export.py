@@ -62,8 +62,10 @@ def _inertial(inertia: pin.Inertia) -> str:
     eig, vec = np.linalg.eigh(0.5 * (inertia.inertia + inertia.inertia.T))
     if np.linalg.det(vec) < 0:
         vec[:, 0] = -vec[:, 0]
-    return (f'<inertial pos="{_f(inertia.lever)}" quat="{_f(_quat_wxyz(vec))}" '
-            f'mass="{float(mass)!r}" diaginertia="{_f(eig)}"/>')
+    return (
+        f'<inertial pos="{_f(inertia.lever)}" quat="{_f(_quat_wxyz(vec))}" '
+        f'mass="{float(mass)!r}" diaginertia="{_f(eig)}"/>'
+    )
 
 
 def to_mjcf(robot: Robot, *, timestep: float = 0.001, integrator: str = "implicitfast") -> str:
@@ -88,8 +90,10 @@ def to_mjcf(robot: Robot, *, timestep: float = 0.001, integrator: str = "implici
             f'size="{float(c.radius)!r}" contype="{ARM_CONTYPE}" conaffinity="{ARM_CONAFFINITY}" '
             'rgba="0.9 0.55 0.1 1"/>'
         )
-    ee_site = (f'<site name="ee" pos="{_f(ee.placement.translation)}" '
-               f'quat="{_f(_quat_wxyz(ee.placement.rotation))}" size="0.01"/>')
+    ee_site = (
+        f'<site name="ee" pos="{_f(ee.placement.translation)}" '
+        f'quat="{_f(_quat_wxyz(ee.placement.rotation))}" size="0.01"/>'
+    )
 
     def body(j: int, depth: int) -> list[str]:
         pad = "  " * depth
@@ -97,15 +101,20 @@ def to_mjcf(robot: Robot, *, timestep: float = 0.001, integrator: str = "implici
         kind, axis = _axis(model.joints[j])
         i = model.joints[j].idx_v
         lo, hi = robot.q_min[i], robot.q_max[i]
-        limit = (f' range="{float(lo)!r} {float(hi)!r}" limited="true"' if math.isfinite(lo) and math.isfinite(hi)
-                 else ' limited="false"')
+        limit = (
+            f' range="{float(lo)!r} {float(hi)!r}" limited="true"'
+            if math.isfinite(lo) and math.isfinite(hi)
+            else ' limited="false"'
+        )
         name = names.get(j, f"body{j}")
-        out = [f'{pad}<body name={quoteattr(name)} pos="{_f(placement.translation)}" '
-               f'quat="{_f(_quat_wxyz(placement.rotation))}">',
-               f'{pad}  {_inertial(model.inertias[j])}',
-               f'{pad}  <joint name={quoteattr(model.names[j])} type="{kind}" axis="{_f(axis)}"'
-               f'{limit} armature="{float(robot.armature[i])!r}" damping="{float(robot.viscous[i])!r}" '
-               f'frictionloss="{float(robot.coulomb[i])!r}"/>']
+        out = [
+            f'{pad}<body name={quoteattr(name)} pos="{_f(placement.translation)}" '
+            f'quat="{_f(_quat_wxyz(placement.rotation))}">',
+            f"{pad}  {_inertial(model.inertias[j])}",
+            f'{pad}  <joint name={quoteattr(model.names[j])} type="{kind}" axis="{_f(axis)}"'
+            f'{limit} armature="{float(robot.armature[i])!r}" damping="{float(robot.viscous[i])!r}" '
+            f'frictionloss="{float(robot.coulomb[i])!r}"/>',
+        ]
         out += [f"{pad}  {g}" for g in geoms.get(j, [])]
         if ee.parentJoint == j:
             out.append(f"{pad}  {ee_site}")
@@ -131,9 +140,15 @@ def to_mjcf(robot: Robot, *, timestep: float = 0.001, integrator: str = "implici
     for j in range(1, model.njoints):
         i = model.joints[j].idx_v
         lim = robot.tau_max[i]
-        rng = f' ctrlrange="{float(-lim)!r} {float(lim)!r}" ctrllimited="true"' if math.isfinite(lim) else ""
-        lines.append(f'    <motor name={quoteattr("motor_" + model.names[j])} '
-                     f'joint={quoteattr(model.names[j])} gear="1"{rng}/>')
+        rng = (
+            f' ctrlrange="{float(-lim)!r} {float(lim)!r}" ctrllimited="true"'
+            if math.isfinite(lim)
+            else ""
+        )
+        lines.append(
+            f"    <motor name={quoteattr('motor_' + model.names[j])} "
+            f'joint={quoteattr(model.names[j])} gear="1"{rng}/>'
+        )
     lines.append("  </actuator>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"

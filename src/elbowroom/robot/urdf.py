@@ -17,7 +17,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -47,9 +47,12 @@ def _normalize(model: pin.Model) -> pin.Model:
     kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
     for j, kind in enumerate(kinds, start=1):
         if model.joints[j].nv != 1:
-            raise ModelError(f"urdf.joint[{model.names[j]}]", kind,
-                             "only revolute, continuous and prismatic joints are supported; "
-                             "lock or remove this joint")
+            raise ModelError(
+                f"urdf.joint[{model.names[j]}]",
+                kind,
+                "only revolute, continuous and prismatic joints are supported; "
+                "lock or remove this joint",
+            )
     if model.nq == model.nv:
         return model
     out = pin.Model()
@@ -82,6 +85,16 @@ def _normalize(model: pin.Model) -> pin.Model:
     return out
 
 
+def _triple(elem: ET.Element | None, attr: str) -> tuple[float, float, float]:
+    """Three floats from an ``<origin>`` attribute (zeros when absent)."""
+    text = "0 0 0" if elem is None else elem.get(attr, "0 0 0")
+    try:
+        x, y, z = (float(v) for v in text.split())
+    except ValueError:
+        raise ModelError(f"urdf origin {attr}", text, "expected three numbers") from None
+    return x, y, z
+
+
 def _urdf_collisions(path: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray, float]]]:
     """Per URDF link: capsule segments (a, b) and radii in the link frame."""
     out: dict[str, list[tuple[np.ndarray, np.ndarray, float]]] = {}
@@ -89,12 +102,7 @@ def _urdf_collisions(path: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray,
     for link in root.iter("link"):
         for col in link.iter("collision"):
             origin = col.find("origin")
-            T = TransformSpec(
-                xyz=tuple(float(x) for x in (origin.get("xyz", "0 0 0") if origin is not None
-                                             else "0 0 0").split()),
-                rpy=tuple(float(x) for x in (origin.get("rpy", "0 0 0") if origin is not None
-                                             else "0 0 0").split()),
-            ).matrix()
+            T = TransformSpec(xyz=_triple(origin, "xyz"), rpy=_triple(origin, "rpy")).matrix()
             geom = col.find("geometry")
             if geom is None:
                 continue
@@ -149,8 +157,11 @@ def build_urdf(
     if not (radius > 0):
         raise ModelError("radius", radius, "must be > 0 [m]")
     if locked_joints:
-        values = (dict(locked_joints) if isinstance(locked_joints, Mapping)
-                  else dict.fromkeys(locked_joints, 0.0))
+        values = (
+            dict(locked_joints)
+            if isinstance(locked_joints, Mapping)
+            else dict.fromkeys(locked_joints, 0.0)
+        )
         q_ref = pin.neutral(full)
         ids = []
         for jname, value in values.items():
@@ -178,8 +189,15 @@ def build_urdf(
             continue
         f = model.frames[body_frames[link_names.index(link_name)]]
         for a, b, r in shapes:
-            capsules.append(LinkCapsule(link_names.index(link_name), f.parentJoint,
-                                        f.placement.act(a), f.placement.act(b), r))
+            capsules.append(
+                LinkCapsule(
+                    link_names.index(link_name),
+                    f.parentJoint,
+                    f.placement.act(a),
+                    f.placement.act(b),
+                    r,
+                )
+            )
     if not capsules:
         capsules = _chain_capsules(model, link_names, body_frames, ee, radius)
 
@@ -188,8 +206,9 @@ def build_urdf(
         pts = []
         for label, fname in zip(("shoulder", "elbow", "wrist"), srs_frames, strict=True):
             if not model.existFrame(fname):
-                raise UnknownNameError(f"srs_frames {label} frame", fname,
-                                       [f.name for f in model.frames][1:])
+                raise UnknownNameError(
+                    f"srs_frames {label} frame", fname, [f.name for f in model.frames][1:]
+                )
             f = model.frames[model.getFrameId(fname)]
             pts.append((int(f.parentJoint), f.placement.translation.copy()))
         srs = SRSPoints(*pts)
@@ -205,7 +224,8 @@ def build_urdf(
         dq_max=_finite_or_inf(model.velocityLimit, positive=True),
         tau_max=_finite_or_inf(model.effortLimit, positive=True),
         viscous=np.array(getattr(model, "damping", np.zeros(model.nv)), dtype=float),
-        coulomb=np.zeros(model.nv) if not hasattr(model, "friction")
+        coulomb=np.zeros(model.nv)
+        if not hasattr(model, "friction")
         else np.array(model.friction, dtype=float),
         coulomb_eps=coulomb_eps,
         capsules=capsules,
@@ -216,10 +236,11 @@ def build_urdf(
     )
 
 
-def _chain_capsules(model: pin.Model, link_names: list[str], body_frames: list[int],
-                    ee: int, radius: float) -> list[LinkCapsule]:
+def _chain_capsules(
+    model: pin.Model, link_names: list[str], body_frames: list[int], ee: int, radius: float
+) -> list[LinkCapsule]:
     """Capsules from each joint's origin to its children's origins (and to the end effector)."""
-    link_of_joint = {}
+    link_of_joint: dict[int, int] = {}
     for k, fid in enumerate(body_frames):
         link_of_joint.setdefault(model.frames[fid].parentJoint, k)
     out = []
@@ -227,19 +248,29 @@ def _chain_capsules(model: pin.Model, link_names: list[str], body_frames: list[i
         parent = model.parents[j]
         p = model.jointPlacements[j].translation
         if np.linalg.norm(p) > 1e-9:
-            out.append(LinkCapsule(link_of_joint.get(parent, 0), parent, np.zeros(3), p.copy(),
-                                   radius))
+            out.append(
+                LinkCapsule(link_of_joint.get(parent, 0), parent, np.zeros(3), p.copy(), radius)
+            )
     f = model.frames[ee]
     if np.linalg.norm(f.placement.translation) > 1e-9:
-        out.append(LinkCapsule(link_of_joint.get(f.parentJoint, 0), f.parentJoint, np.zeros(3),
-                               f.placement.translation.copy(), radius))
+        out.append(
+            LinkCapsule(
+                link_of_joint.get(f.parentJoint, 0),
+                f.parentJoint,
+                np.zeros(3),
+                f.placement.translation.copy(),
+                radius,
+            )
+        )
     return out
 
 
 def _origin(M: pin.SE3) -> str:
     rpy = pin.rpy.matrixToRpy(M.rotation)
-    return (f'<origin xyz="{" ".join(repr(float(x)) for x in M.translation)}" '
-            f'rpy="{" ".join(repr(float(x)) for x in rpy)}"/>')
+    return (
+        f'<origin xyz="{" ".join(repr(float(x)) for x in M.translation)}" '
+        f'rpy="{" ".join(repr(float(x)) for x in rpy)}"/>'
+    )
 
 
 def to_urdf(robot: Robot) -> str:
@@ -264,7 +295,8 @@ def to_urdf(robot: Robot) -> str:
                 f'    <inertial><origin xyz="{" ".join(repr(float(x)) for x in I.lever)}" '
                 f'rpy="0 0 0"/><mass value="{float(I.mass)!r}"/>'
                 f'<inertia ixx="{float(c[0, 0])!r}" ixy="{float(c[0, 1])!r}" ixz="{float(c[0, 2])!r}" '
-                f'iyy="{float(c[1, 1])!r}" iyz="{float(c[1, 2])!r}" izz="{float(c[2, 2])!r}"/></inertial>')
+                f'iyy="{float(c[1, 1])!r}" iyz="{float(c[1, 2])!r}" izz="{float(c[2, 2])!r}"/></inertial>'
+            )
         for cap in robot.capsules:
             if cap.joint != j:
                 continue
@@ -277,8 +309,10 @@ def to_urdf(robot: Robot) -> str:
             x /= np.linalg.norm(x)
             R = np.column_stack([x, np.cross(z, x), z])
             origin = _origin(pin.SE3(R, 0.5 * (cap.a + cap.b)))
-            parts.append(f'    <collision>{origin}<geometry><cylinder radius="{float(cap.radius)!r}" '
-                         f'length="{float(length)!r}"/></geometry></collision>')
+            parts.append(
+                f'    <collision>{origin}<geometry><cylinder radius="{float(cap.radius)!r}" '
+                f'length="{float(length)!r}"/></geometry></collision>'
+            )
         parts.append("  </link>")
         return "\n".join(parts)
 
@@ -292,8 +326,11 @@ def to_urdf(robot: Robot) -> str:
         lo, hi = robot.q_min[i], robot.q_max[i]
         if jtype == "revolute" and not (math.isfinite(lo) and math.isfinite(hi)):
             jtype = "continuous"
-        limit = (f'<limit lower="{float(lo)!r}" upper="{float(hi)!r}" ' if math.isfinite(lo) and math.isfinite(hi)
-                 else "<limit ")
+        limit = (
+            f'<limit lower="{float(lo)!r}" upper="{float(hi)!r}" '
+            if math.isfinite(lo) and math.isfinite(hi)
+            else "<limit "
+        )
         eff = robot.tau_max[i] if math.isfinite(robot.tau_max[i]) else 0.0
         vel = robot.dq_max[i] if math.isfinite(robot.dq_max[i]) else 0.0
         out.append(link_xml(j))
@@ -302,10 +339,13 @@ def to_urdf(robot: Robot) -> str:
             f'<child link="{lname[j]}"/>{_origin(model.jointPlacements[j])}'
             f'<axis xyz="{" ".join(repr(float(x)) for x in axis)}"/>'
             f'{limit}effort="{float(eff)!r}" velocity="{float(vel)!r}"/>'
-            f'<dynamics damping="{float(robot.viscous[i])!r}" friction="{float(robot.coulomb[i])!r}"/></joint>')
+            f'<dynamics damping="{float(robot.viscous[i])!r}" friction="{float(robot.coulomb[i])!r}"/></joint>'
+        )
     ee = model.frames[robot._ee]
     out.append('  <link name="ee"/>')
-    out.append(f'  <joint name="ee_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'
-               f'<child link="ee"/>{_origin(ee.placement)}</joint>')
+    out.append(
+        f'  <joint name="ee_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'
+        f'<child link="ee"/>{_origin(ee.placement)}</joint>'
+    )
     out.append("</robot>")
     return "\n".join(out) + "\n"
