@@ -77,7 +77,7 @@ def robots() -> None:
             entry.summary,
             entry.source,
         )
-    Console(width=160).print(table)
+    Console().print(table)
 
 
 def main() -> None:

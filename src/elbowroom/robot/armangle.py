@@ -35,6 +35,14 @@ VERTICAL_TOL = 1e-2
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _Z = np.array([0.0, 0.0, 1.0])
 _X = np.array([1.0, 0.0, 0.0])
+_EYE3 = np.eye(3)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors (np.cross costs ~15 us a call; this ~1 us)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def require_srs(robot: Robot) -> tuple[int, int, int]:
@@ -50,7 +58,7 @@ def require_srs(robot: Robot) -> tuple[int, int, int]:
 
 def _reference(u: np.ndarray) -> np.ndarray:
     """The fixed world direction the arm angle is measured from (z, or x near vertical)."""
-    return _X if np.linalg.norm(np.cross(_Z, u)) < VERTICAL_TOL else _Z
+    return _X if np.linalg.norm(cross(_Z, u)) < VERTICAL_TOL else _Z
 
 
 def arm_angle_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
@@ -63,7 +71,7 @@ def arm_angle_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
         return 0.0
     z0 = _reference(u)
     v = z0 - (z0 @ u) * u
-    return math.atan2(float(u @ np.cross(v, e)), float(v @ e))
+    return math.atan2(float(u @ cross(v, e)), float(v @ e))
 
 
 def arm_angle(robot: Robot, q: np.ndarray) -> float:
@@ -89,25 +97,28 @@ def arm_angle_jacobian(robot: Robot, q: np.ndarray) -> tuple[float, np.ndarray]:
     S, E, W = pts
     JS, JE, JW = jacs
     w = W - S
-    L = float(np.linalg.norm(w))
+    L = math.sqrt(float(w @ w))
     u = w / L
-    Du = (np.eye(3) - np.outer(u, u)) @ (JW - JS) / L
     r = E - S
-    Dr = JE - JS
     ru = float(r @ u)
     e = r - ru * u
-    if np.linalg.norm(e) < 1e-12:
+    if float(e @ e) < 1e-24:
         return 0.0, np.zeros(robot.n)
-    De = Dr - np.outer(u, u @ Dr + r @ Du) - ru * Du
     z0 = _reference(u)
     zu = float(z0 @ u)
     v = z0 - zu * u
-    Dv = -(np.outer(u, z0 @ Du) + zu * Du)
-    y = float(u @ np.cross(v, e))
+    uxv = cross(u, v)
+    vxe = cross(v, e)
+    y = float(u @ vxe)
     x = float(v @ e)
-    dy = np.cross(v, e) @ Du + np.cross(e, u) @ Dv + np.cross(u, v) @ De
-    dx = e @ Dv + v @ De
-    return math.atan2(y, x), (x * dy - y * dx) / (x * x + y * y)
+    k = 1.0 / (x * x + y * y)
+    # Gradients of psi with respect to e, v and u (the other two held), then to the points.
+    g_e = k * (x * uxv - y * v)
+    g_v = k * (x * cross(e, u) - y * e)
+    g_u = -ru * g_e - float(g_v @ u) * z0 - zu * g_v + k * x * vxe
+    g_w = (g_u - float(g_u @ u) * u) / L
+    J = g_e @ (JE - JS) + g_w @ (JW - JS)
+    return math.atan2(y, x), J
 
 
 # --------------------------------------------------------------- closed-form IK
@@ -197,7 +208,7 @@ def srs_ik_branches(robot: Robot, pose: Any, psi: float, q0: Any = None) -> list
     z0 = _reference(u)
     v = z0 - (z0 @ u) * u
     v /= np.linalg.norm(v)
-    e_hat = math.cos(psi) * v + math.sin(psi) * np.cross(u, v)
+    e_hat = math.cos(psi) * v + math.sin(psi) * cross(u, v)
     E = S + L1 * (cos_beta * u + sin_beta * e_hat)
 
     z2 = Rb.T @ (E - S) / d3

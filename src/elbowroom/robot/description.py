@@ -13,7 +13,15 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from elbowroom.errors import ModelError
 
@@ -180,17 +188,19 @@ class DHJoint(_Strict):
 
     @field_validator("inertia")
     @classmethod
-    def _inertia(cls, v: Any) -> np.ndarray:
+    def _inertia(cls, v: Any, info: ValidationInfo) -> np.ndarray:
         try:
-            return inertia_matrix(v)
+            inertia = inertia_matrix(v)
         except (TypeError, ValueError) as exc:
             raise ValueError(str(exc)) from None
+        if "mass" in info.data:  # absent when the mass itself was rejected
+            check_inertial(info.data["mass"], inertia)
+        return inertia
 
     @model_validator(mode="after")
     def _consistent(self) -> DHJoint:
         if not self.q_min < self.q_max:
             raise ValueError(f"q_min ({self.q_min}) must be < q_max ({self.q_max})")
-        check_inertial(self.mass, np.asarray(self.inertia))
         return self
 
 

@@ -59,6 +59,7 @@ class Robot:
         self.tool = parts.tool.copy()
         self.source = parts.source
         self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
+        self._lower = np.tril_indices(self.n, -1)
         for arr in (
             self.q_min,
             self.q_max,
@@ -314,8 +315,9 @@ class Robot:
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Joint-space inertia matrix ``M(q)`` (n, n), rotor inertia (armature) included."""
         q = self.check_q(q)
-        M = pin.crba(self.model, self._data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self._data, q).copy()  # Pinocchio fills the upper triangle
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def bias(self, q: Any, dq: Any) -> np.ndarray:
         """``C(q, dq) dq + G(q)`` (n,) [N m], no friction."""
@@ -383,6 +385,12 @@ class Robot:
         """True when ``q_min - tol <= q <= q_max + tol`` for every joint."""
         q = self.check_q(q)
         return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
+
+    def to_urdf(self) -> str:
+        """The robot as URDF text (capsules as collision cylinders)."""
+        from elbowroom.robot.urdf import to_urdf
+
+        return to_urdf(self)
 
     def to_mjcf(self, **options: Any) -> str:
         """The robot as MJCF text (see :func:`elbowroom.robot.mujoco_export.to_mjcf`)."""
