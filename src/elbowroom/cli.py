@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import typer
+from rich.console import Console
 
 from elbowroom.errors import ElbowroomError
 from elbowroom.robot.model import Robot
@@ -46,14 +47,26 @@ def reach(robot: Robot, samples: int = 2000, seed: int = 0) -> float:
 
 
 @app.command()
-def robots() -> None:
+def robots(
+    robot: str = typer.Argument(
+        None, help="Show one robot in detail: a built-in name, a .toml file or a .urdf file."
+    ),
+    ee_frame: str = typer.Option(None, "--ee-frame", help="End-effector frame of a URDF."),
+) -> None:
     """List the built-in robots: joints, task space, reach and the source of their parameters."""
-    from rich.console import Console
     from rich.table import Table
 
     from elbowroom.robot.library import BUILTINS
 
-    table = Table(title="built-in robots", show_lines=False)
+    # Piped output (no terminal to size against) gets room for the whole table.
+    console = Console() if sys.stdout.isatty() else Console(width=140)
+    if robot is not None:
+        from elbowroom.robot.loader import load_robot
+
+        options = {"ee_frame": ee_frame} if ee_frame else {}
+        _show_robot(console, load_robot(robot, **options))
+        return
+    table = Table(title="built-in robots")
     for col in (
         "name",
         "joints",
@@ -77,7 +90,49 @@ def robots() -> None:
             entry.summary,
             entry.source,
         )
-    Console().print(table)
+    console.print(table)
+
+
+def _show_robot(console: Console, robot: Robot) -> None:
+    """Joint table, masses, capsules and home pose of one robot."""
+    from rich.table import Table
+
+    def fmt(x: float, scale: float = 1.0) -> str:
+        return "-" if not np.isfinite(x) else f"{x * scale:.4g}"
+
+    table = Table(
+        title=f"{robot.name}: {robot.n} joints, {robot.convention} model, "
+        f"{robot.task} task (m = {robot.m})"
+    )
+    for col in ("joint", "range", "dq max", "tau max", "mass", "armature", "F_v / F_c"):
+        table.add_column(col, no_wrap=True)
+    for i, name in enumerate(robot.joint_names):
+        j = robot.model.getJointId(name)
+        revolute = robot.model.joints[j].shortname().startswith("JointModelR")
+        unit, u = (180.0 / np.pi, "deg") if revolute else (1.0, "m")
+        table.add_row(
+            name,
+            f"{fmt(robot.q_min[i], unit)} .. {fmt(robot.q_max[i], unit)} {u}",
+            f"{fmt(robot.dq_max[i], unit)} {u}/s",
+            f"{fmt(robot.tau_max[i])} N m",
+            f"{robot.model.inertias[j].mass:.4g} kg",
+            f"{robot.armature[i]:.3g}",
+            f"{robot.viscous[i]:.3g} / {robot.coulomb[i]:.3g}",
+        )
+    console.print(table)
+    q0 = np.clip(np.zeros(robot.n), robot.q_min, robot.q_max)
+    p = robot.fk(q0)[:3, 3]
+    console.print(
+        f"end effector at q = {np.round(q0, 3).tolist()}: {np.round(p, 4).tolist()} m; "
+        f"reach {reach(robot):.3f} m"
+    )
+    radii = sorted({round(c.radius, 4) for c in robot.capsules})
+    console.print(
+        f"{len(robot.capsules)} capsules, radii {radii} m; "
+        f"arm angle: {'yes' if robot.srs is not None else 'no'}"
+    )
+    if robot.source:
+        console.print(f"parameters from: {robot.source}")
 
 
 def main() -> None:

@@ -155,7 +155,10 @@ class Robot:
     # --------------------------------------------------------------- validation
     def check_q(self, q: Any, name: str = "q") -> np.ndarray:
         """``q`` as a float array of shape ``(n,)``; InputError if wrong length or not finite."""
-        arr = np.asarray(q, dtype=float)
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(name, q, f"expected {self.n} numbers") from None
         if arr.shape != (self.n,):
             raise InputError(name, q, f"expected {self.n} joint values, shape ({self.n},)")
         if not np.all(np.isfinite(arr)):
@@ -228,7 +231,10 @@ class Robot:
         when ``world=True``. Rows are the world-frame velocity of that point.
         """
         q = self.check_q(q)
-        p = np.asarray(point, dtype=float)
+        try:
+            p = np.asarray(point, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError("point", point, "expected 3 finite coordinates [m]") from None
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InputError("point", point, "expected 3 finite coordinates [m]")
         frame = self._link_frames[self.link_index(link)]

@@ -35,10 +35,10 @@ _HUGE = 1e300
 def _finite_or_inf(values: np.ndarray, positive: bool = False) -> np.ndarray:
     out = np.asarray(values, dtype=float).copy()
     if positive:
-        out[(out <= 0) | (out > _HUGE)] = np.inf
+        out[(out <= 0) | (out >= _HUGE)] = np.inf
     else:
-        out[out > _HUGE] = np.inf
-        out[out < -_HUGE] = -np.inf
+        out[out >= _HUGE] = np.inf
+        out[out <= -_HUGE] = -np.inf
     return out
 
 
@@ -76,7 +76,9 @@ def _normalize(model: pin.Model) -> pin.Model:
             val = getattr(model, attr)[src_idx]
             vec[jid - 1] = (-_HUGE if attr.startswith("lower") else _HUGE) if unbounded else val
             setattr(out, attr, vec)
-        for attr in ("velocityLimit", "effortLimit", "armature"):
+        for attr in ("velocityLimit", "effortLimit", "armature", "damping", "friction"):
+            if not hasattr(model, attr):
+                continue
             vec = getattr(out, attr)
             vec[jid - 1] = getattr(model, attr)[iv]
             setattr(out, attr, vec)
@@ -118,8 +120,8 @@ def _urdf_collisions(path: Path) -> dict[str, list[tuple[np.ndarray, np.ndarray,
                 size = np.array([float(x) for x in shape.get("size", "0 0 0").split()])
                 k = int(np.argmax(size))
                 others = np.delete(size, k)
-                r = 0.5 * float(np.hypot(*others))
-                half = max(0.5 * size[k] - r, 0.0)
+                r = 0.5 * float(np.hypot(*others))  # the capsule contains the box
+                half = 0.5 * size[k]
                 axis = np.eye(3)[k]
             else:
                 continue
@@ -166,7 +168,7 @@ def build_urdf(
         ids = []
         for jname, value in values.items():
             if not full.existJointName(jname):
-                raise UnknownNameError("joint", jname, list(full.names)[1:])
+                raise UnknownNameError("locked_joints joint", jname, list(full.names)[1:])
             jid = full.getJointId(jname)
             if full.joints[jid].nq != 1:
                 raise ModelError(f"locked_joints.{jname}", value, "only 1-DoF joints can be locked")
@@ -276,14 +278,28 @@ def _origin(M: pin.SE3) -> str:
 def to_urdf(robot: Robot) -> str:
     """URDF text of ``robot``: one link per joint body, capsules as collision cylinders.
 
-    Links are named ``<link name>`` of the joint's first body frame; the end effector
-    is a fixed child link ``ee``. Inertia is written about the COM in the joint frame.
+    A link frame that coincides with its joint's frame names that joint's body;
+    any other (a standard-DH frame sits at the far end of its link) becomes a
+    fixed child link of the same name, so that ``link_pose(q, name)`` is the same
+    after a round trip. The end effector is a fixed child link ``ee``. Inertia is
+    written about the COM in the joint frame. URDF has no field for rotor
+    inertia: ``armature`` is not written.
     """
     model = robot.model
     jname = {j: model.names[j] for j in range(model.njoints)}
-    lname = {0: "base"}
+    lname: dict[int, str] = {}
+    extra: list[tuple[int, str, pin.SE3]] = []
     for k, fid in enumerate(robot._link_frames):
-        lname.setdefault(model.frames[fid].parentJoint, robot.link_names[k])
+        f = model.frames[fid]
+        if f.parentJoint not in lname and f.placement.isIdentity(1e-15):
+            lname[f.parentJoint] = robot.link_names[k]
+        else:
+            extra.append((int(f.parentJoint), robot.link_names[k], f.placement))
+    taken = set(lname.values()) | {name for _, name, _ in extra}
+    for j in range(model.njoints):
+        if j not in lname:
+            base = "base" if j == 0 else f"body{j}"
+            lname[j] = base if base not in taken else f"{base}_{robot.name}"
     out = [f'<?xml version="1.0"?>\n<robot name="{robot.name}">']
 
     def link_xml(j: int) -> str:
@@ -340,6 +356,12 @@ def to_urdf(robot: Robot) -> str:
             f'<axis xyz="{" ".join(repr(float(x)) for x in axis)}"/>'
             f'{limit}effort="{float(eff)!r}" velocity="{float(vel)!r}"/>'
             f'<dynamics damping="{float(robot.viscous[i])!r}" friction="{float(robot.coulomb[i])!r}"/></joint>'
+        )
+    for j, name, placement in extra:
+        out.append(f'  <link name="{name}"/>')
+        out.append(
+            f'  <joint name="{name}_fixed" type="fixed"><parent link="{lname[j]}"/>'
+            f'<child link="{name}"/>{_origin(placement)}</joint>'
         )
     ee = model.frames[robot._ee]
     out.append('  <link name="ee"/>')
