@@ -19,13 +19,17 @@ def test_mass_matrix_symmetric_positive_definite(robot: er.Robot, rng: np.random
 
 
 def test_mdot_minus_2c_is_skew_symmetric(robot: er.Robot, rng: np.random.Generator) -> None:
-    """M'(q, q') - 2 C(q, q') is skew-symmetric to 1e-8; M' by central differences along q'."""
-    h = 1e-6
+    """M'(q, q') - 2 C(q, q') is skew-symmetric to 1e-8; M' by a 4th-order central difference."""
+    h = 1e-4
     worst = 0.0
     for _ in range(N_CONFIGS):
         q = robot.random_configuration(rng)
         dq = rng.uniform(-2, 2, robot.n)
-        Mdot = (robot.mass_matrix(q + h * dq) - robot.mass_matrix(q - h * dq)) / (2 * h)
+
+        def M(s: float, q: np.ndarray = q, dq: np.ndarray = dq) -> np.ndarray:
+            return robot.mass_matrix(q + s * h * dq)
+
+        Mdot = (-M(2) + 8 * M(1) - 8 * M(-1) + M(-2)) / (12 * h)
         C = robot.coriolis_matrix(q, dq)
         S = Mdot - 2 * C
         worst = max(worst, float(np.abs(S + S.T).max()))
