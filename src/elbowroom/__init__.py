@@ -15,6 +15,17 @@ from elbowroom.robot import (
     Robot,
     load_robot,
 )
+from elbowroom.trajectory import (
+    JointLimits,
+    SpeedOverride,
+    Trajectory,
+    check_limits,
+    plan_arc,
+    plan_joint,
+    plan_line,
+    plan_path,
+    retime,
+)
 
 __version__ = "0.1.0.dev0"
 
@@ -23,12 +34,21 @@ __all__ = [
     "ElbowroomError",
     "IKSolution",
     "InputError",
+    "JointLimits",
     "LinkCapsule",
     "MissingExtraError",
     "ModelError",
     "Robot",
+    "SpeedOverride",
+    "Trajectory",
     "UnknownNameError",
     "UnreachableError",
     "__version__",
+    "check_limits",
     "load_robot",
+    "plan_arc",
+    "plan_joint",
+    "plan_line",
+    "plan_path",
+    "retime",
 ]
