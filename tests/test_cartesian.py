@@ -130,7 +130,7 @@ def test_reachability_check_names_the_trajectory() -> None:
     start = robot.fk(q0)
     far = start.copy()
     far[:3, 3] = [1.5, 0.0, 0.5]
-    with pytest.raises(UnreachableError, match="trajectory.*out of reach"):
+    with pytest.raises(UnreachableError, match=r"trajectory.*out of reach"):
         tj.check_reachable(er.plan_line(start, far, 2.0), robot, q0)
     near = start.copy()
     near[:3, 3] += [0.05, 0.0, -0.05]
@@ -138,5 +138,5 @@ def test_reachability_check_names_the_trajectory() -> None:
     np.testing.assert_allclose(robot.fk(q_end), near, atol=1e-9)
     with pytest.raises(InputError, match="duration"):
         er.plan_line(start, near, 0.0)
-    with pytest.raises(InputError, match="end_pose|to"):
+    with pytest.raises(InputError, match=r"^end_pose"):
         er.plan_line(start, np.full((4, 4), np.nan), 1.0)

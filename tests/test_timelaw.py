@@ -38,7 +38,7 @@ def test_derivatives_match_finite_differences(law: tj.TimeLaw) -> None:
         u = u[np.min(np.abs(u[:, None] - breaks[None, :]), axis=1) > 10 * h]
     p_plus, dp_plus, ddp_plus = law(u + h)
     p_minus, dp_minus, ddp_minus = law(u - h)
-    p, dp, ddp = law(u)
+    _, dp, ddp = law(u)
     assert np.abs((p_plus - p_minus) / (2 * h) - dp).max() < 1e-7
     assert np.abs((dp_plus - dp_minus) / (2 * h) - ddp).max() < 1e-7
     assert np.abs((ddp_plus - ddp_minus) / (2 * h) - law.jerk(u)).max() < 1e-7 * max(
@@ -89,7 +89,8 @@ def test_time_optimal_profiles_touch_their_limits() -> None:
     assert law.peaks.acceleration / T**2 <= 5.0 + 1e-12
     assert law.peaks.jerk / T**3 <= 50.0 + 1e-9
     law, T = tj.Trapezoid.for_limits(0.1, velocity=2.0, acceleration=5.0)  # triangular
-    assert law.accel_fraction == 0.5 and T == pytest.approx(2 * np.sqrt(0.1 / 5.0))
+    assert law.accel_fraction == 0.5
+    assert pytest.approx(2 * np.sqrt(0.1 / 5.0)) == T
 
 
 def test_bad_profile_and_fractions() -> None:

@@ -66,7 +66,9 @@ def test_spline_times_from_limits_fit_exactly() -> None:
     report = er.check_limits(traj, lim)
     assert report.ok, str(report)
     # The shortest uniform timing: one of the two limits is touched.
-    assert max(report.ratios["velocity"], report.ratios["acceleration"]) == pytest.approx(1.0, abs=1e-5)
+    assert max(report.ratios["velocity"], report.ratios["acceleration"]) == pytest.approx(
+        1.0, abs=1e-5
+    )
 
 
 def test_limit_report_says_where_and_by_how_much() -> None:
@@ -83,8 +85,9 @@ def test_limit_report_says_where_and_by_how_much() -> None:
     assert er.check_limits(fixed, {"velocity": 2.0, "acceleration": 100.0}).ok
     # Given times that break given limits are refused with the figure.
     with pytest.raises(InputError, match="breaks its limits"):
-        er.plan_joint([[0.0, 0.0], [2.0, 0.1]], [0.0, 1.0], limits={"velocity": 2.0,
-                                                                   "acceleration": 100.0})
+        er.plan_joint(
+            [[0.0, 0.0], [2.0, 0.1]], [0.0, 1.0], limits={"velocity": 2.0, "acceleration": 100.0}
+        )
 
 
 def test_torque_limits_with_a_robot() -> None:
@@ -108,15 +111,19 @@ def test_torque_limits_with_a_robot() -> None:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    W=arrays(np.float64, st.tuples(st.integers(2, 6), st.integers(1, 7)),
-             elements=st.floats(-3, 3, allow_nan=False)),
+    W=arrays(
+        np.float64,
+        st.tuples(st.integers(2, 6), st.integers(1, 7)),
+        elements=st.floats(-3, 3, allow_nan=False),
+    ),
     vmax=st.floats(0.1, 5.0),
     amax=st.floats(0.5, 50.0),
     jmax=st.floats(5.0, 500.0),
     profile=st.sampled_from(["quintic", "cubic", "trapezoid", "jerk"]),
 )
-def test_planned_trajectories_keep_random_limits(W: np.ndarray, vmax: float, amax: float,
-                                                 jmax: float, profile: str) -> None:
+def test_planned_trajectories_keep_random_limits(
+    W: np.ndarray, vmax: float, amax: float, jmax: float, profile: str
+) -> None:
     # Consecutive waypoints must differ for times from limits.
     W = W + np.arange(len(W))[:, None] * 1e-3
     lim = {"velocity": vmax, "acceleration": amax}
@@ -147,10 +154,39 @@ def test_bad_input_names_the_entry() -> None:
         er.plan_joint([[0.0], [1.0]], [0.0, 1.0], profile="quintik")
     with pytest.raises(InputError, match="limits to compute"):
         er.plan_joint([[0.0], [1.0]])
-    with pytest.raises(InputError, match="limits.velocity"):
+    with pytest.raises(InputError, match=r"limits\.velocity"):
         er.plan_joint([[0.0], [1.0]], limits={"velocity": -1.0, "acceleration": 1.0})
     with pytest.raises(InputError, match="jerk limit"):
-        er.plan_joint([[0.0], [1.0]], profile="cubic", limits={"velocity": 1.0,
-                                                              "acceleration": 1.0, "jerk": 9.0})
+        er.plan_joint(
+            [[0.0], [1.0]],
+            profile="cubic",
+            limits={"velocity": 1.0, "acceleration": 1.0, "jerk": 9.0},
+        )
     with pytest.raises(InputError, match="t"):
         er.plan_joint([[0.0], [1.0]], [0.0, 1.0]).sample([0.0, np.nan])
+
+
+def test_scalar_fast_path_equals_vectorized_sampling() -> None:
+    rng = np.random.default_rng(8)
+    W = rng.uniform(-1, 1, (6, 7))
+    T0, T1 = np.eye(4), np.eye(4)
+    T1[:3, 3] = [0.1, 0.2, 0.3]
+    T1[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    trajs = [
+        er.plan_joint(W, [0, 1, 2, 3, 4, 5]),
+        er.plan_joint(W, [0, 1, 2, 3, 4, 5], profile="cubic"),
+        er.plan_joint(W[:2], [0, 2], profile="jerk"),
+        er.plan_joint(W[:3], [0, 1, 2], profile="trapezoid"),
+        er.plan_line(T0, T1, 2.0),
+        er.plan_arc(T0, [0.05, 0.15, 0.1], T1, 2.0, profile="jerk"),
+        er.plan_path(
+            T0, [{"kind": "line", "to": [0.1, 0, 0]}, {"kind": "line", "to": [0.1, 0.1, 0]}], 2.0
+        ),
+        er.plan_joint(W[:2], [0, 2]).scaled(1.7),
+    ]
+    for traj in trajs:
+        for t in np.linspace(-0.1, traj.duration + 0.1, 41):
+            a, b = traj.at(t), traj.sample(t)
+            assert np.abs(a.pos - b.pos[0]).max() < 1e-13
+            assert np.abs(a.vel - b.vel[0]).max() < 1e-12
+            assert np.abs(a.acc - b.acc[0]).max() < 1e-10

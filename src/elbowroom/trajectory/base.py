@@ -11,6 +11,7 @@ and acceleration.
 
 from __future__ import annotations
 
+import bisect
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -82,7 +83,18 @@ class Trajectory(ABC):
 
     def at(self, t: float) -> Sample:
         """One sample: ``(dim,)`` arrays (a ``(4, 4)`` pose for Cartesian trajectories)."""
-        s = self.sample(t)
+        t = float(t)
+        if not np.isfinite(t):
+            raise InputError("t", t, "expected a finite time [s]")
+        T = self.duration
+        if 0.0 <= t <= T:
+            return self._at(t)
+        s = self._at(min(max(t, 0.0), T))
+        return Sample(s.pos, np.zeros_like(s.vel), np.zeros_like(s.acc))
+
+    def _at(self, t: float) -> Sample:
+        """One sample at ``t`` in ``[0, duration]``; subclasses give a scalar fast path."""
+        s = self._eval(np.array([t]))
         return Sample(s.pos[0], s.vel[0], s.acc[0])
 
     @property
@@ -122,6 +134,10 @@ class TimeScaled(Trajectory):
         s = self.inner._eval(t / self.factor)
         return Sample(s.pos, s.vel / self.factor, s.acc / self.factor**2)
 
+    def _at(self, t: float) -> Sample:
+        s = self.inner._at(t / self.factor)
+        return Sample(s.pos, s.vel / self.factor, s.acc / self.factor**2)
+
     def jerk(self, t: np.ndarray | float | Sequence[float]) -> np.ndarray:
         return self.inner.jerk(as_times(t) / self.factor) / self.factor**3
 
@@ -144,6 +160,7 @@ class Sequenced(Trajectory):
             if gap > tol:
                 raise InputError(f"parts[{i}]", gap, "must start where the previous part ends")
         self._starts = np.concatenate([[0.0], np.cumsum([p.duration for p in self.parts])])
+        self._start_list = self._starts.tolist()
 
     @property
     def duration(self) -> float:
@@ -164,6 +181,11 @@ class Sequenced(Trajectory):
             s = self.parts[i]._eval(np.clip(t[sel] - self._starts[i], 0.0, self.parts[i].duration))
             pos[sel], vel[sel], acc[sel] = s.pos, s.vel, s.acc
         return Sample(pos, vel, acc)
+
+    def _at(self, t: float) -> Sample:
+        i = min(max(bisect.bisect_right(self._start_list, t) - 1, 0), len(self.parts) - 1)
+        part = self.parts[i]
+        return part._at(min(max(t - self._start_list[i], 0.0), part.duration))
 
     def jerk(self, t: np.ndarray | float | Sequence[float]) -> np.ndarray:
         times = np.clip(as_times(t), 0.0, self.duration)

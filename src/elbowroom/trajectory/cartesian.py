@@ -16,7 +16,9 @@ rest there (velocity continuous, through zero).
 
 from __future__ import annotations
 
+import bisect
 import itertools
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +36,8 @@ if TYPE_CHECKING:
 #: Path length [m] given to one radian of pure rotation.
 ROTATION_SCALE = 0.1
 _JOIN_TOL = 1e-9
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
 
 
 def _vec3(value: Any, field: str) -> np.ndarray:
@@ -85,6 +89,10 @@ class Segment:
         """``p``, ``dp/dsigma``, ``d2p/dsigma2``, each (k, 3)."""
         raise NotImplementedError
 
+    def position_one(self, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``p``, ``dp/dsigma``, ``d2p/dsigma2`` at one ``sigma``, each (3,)."""
+        raise NotImplementedError
+
     def rotation(self, sigma: np.ndarray) -> np.ndarray:
         """``R0 Exp(sigma phi)``, (k, 3, 3)."""
         return self.R0 @ _exp_batch(self.phi, sigma)
@@ -113,6 +121,9 @@ class Line(Segment):
             np.broadcast_to(self.d, (k, 3)).copy(),
             np.zeros((k, 3)),
         )
+
+    def position_one(self, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.p0 + sigma * self.d, self.d, _ZERO3
 
 
 class Arc(Segment):
@@ -147,6 +158,17 @@ class Arc(Segment):
             -r * w * w * (c * self.e1 + s * self.e2),
         )
 
+    def position_one(self, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        th = self.theta * sigma
+        c, s = math.cos(th), math.sin(th)
+        r, w = self.radius, self.theta
+        radial = c * self.e1 + s * self.e2
+        return (
+            self.center + r * radial,
+            (r * w) * (c * self.e2 - s * self.e1),
+            (-r * w * w) * radial,
+        )
+
 
 class CartesianRun(Trajectory):
     """Segments traversed by one time law over their summed path length."""
@@ -159,6 +181,7 @@ class CartesianRun(Trajectory):
         self._T = check_duration(duration)
         lams = np.array([s.lam for s in self.segments])
         self._cum = np.concatenate([[0.0], np.cumsum(lams)])
+        self._cum_list = self._cum.tolist()
         self.total = float(self._cum[-1])
 
     @property
@@ -168,6 +191,27 @@ class CartesianRun(Trajectory):
     @property
     def dim(self) -> int:
         return 6
+
+    def _at(self, t: float) -> Sample:
+        T, L = self._T, self.total
+        p, dp, ddp = self.law.scalar(t / T)
+        s = L * p
+        i = min(max(bisect.bisect_right(self._cum_list, s) - 1, 0), len(self.segments) - 1)
+        seg = self.segments[i]
+        sigma = min(max((s - self._cum_list[i]) / seg.lam, 0.0), 1.0)
+        sd, sdd = L * dp / (T * seg.lam), L * ddp / (T * T * seg.lam)
+        pos, d1, d2 = seg.position_one(sigma)
+        pose = np.empty((4, 4))
+        pose[:3, :3] = seg.R0 @ pin.exp3(sigma * seg.phi)
+        pose[:3, 3] = pos
+        pose[3] = (0.0, 0.0, 0.0, 1.0)
+        vel = np.empty(6)
+        acc = np.empty(6)
+        vel[:3] = d1 * sd
+        vel[3:] = seg.omega_dir * sd
+        acc[:3] = d2 * (sd * sd) + d1 * sdd
+        acc[3:] = seg.omega_dir * sdd
+        return Sample(pose, vel, acc)
 
     def _eval(self, t: np.ndarray) -> Sample:
         T, L = self._T, self.total
@@ -266,6 +310,7 @@ def plan_line(
     start_pose: Any, end_pose: Any, duration: float, profile: str = "quintic", **options: Any
 ) -> Trajectory:
     """Straight line in position, slerp in orientation, over ``duration`` [s] with ``profile``."""
+    end_pose = _pose(end_pose, "end_pose")
     return plan_path(start_pose, [{"kind": "line", "to": end_pose}], duration, profile, **options)
 
 
@@ -278,6 +323,7 @@ def plan_arc(
     **options: Any,
 ) -> Trajectory:
     """Circular arc from ``start_pose`` through the point ``via`` to ``end_pose``."""
+    end_pose = _pose(end_pose, "end_pose")
     return plan_path(
         start_pose, [{"kind": "arc", "via": via, "to": end_pose}], duration, profile, **options
     )
@@ -301,6 +347,12 @@ class TaskFromJoint(Trajectory):
     @property
     def dim(self) -> int:
         return 6
+
+    def _at(self, t: float) -> Sample:
+        q, v, a = self.joint._at(t)
+        r = self.robot
+        J = r.jacobian(q)
+        return Sample(r.fk(q), J @ v, J @ a + r.jacobian_dot_times_v(q, v))
 
     def _eval(self, t: np.ndarray) -> Sample:
         s = self.joint._eval(t)

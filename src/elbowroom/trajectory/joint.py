@@ -97,6 +97,11 @@ class PointToPoint(Trajectory):
             ddp[:, None] * self.delta / T**2,
         )
 
+    def _at(self, t: float) -> Sample:
+        p, dp, ddp = self.law.scalar(t / self._T)
+        T = self._T
+        return Sample(self.q0 + p * self.delta, (dp / T) * self.delta, (ddp / T**2) * self.delta)
+
     def jerk(self, t: np.ndarray | float | Sequence[float]) -> np.ndarray:
         u = as_times(t) / self._T
         return self.law.jerk(u)[:, None] * self.delta / self._T**3

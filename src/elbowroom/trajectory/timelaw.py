@@ -14,6 +14,7 @@ is ``a + (b - a) p(t / T)``, its velocity ``(b - a) p'(t/T) / T`` and so on.
 
 from __future__ import annotations
 
+import bisect
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -49,6 +50,18 @@ class TimeLaw(ABC):
         p, dp, ddp = self._eval(uc)
         p = np.where(u >= 1.0, 1.0, np.where(u <= 0.0, 0.0, p))
         return p, np.where(inside, dp, 0.0), np.where(inside, ddp, 0.0)
+
+    def scalar(self, u: float) -> tuple[float, float, float]:
+        """``(p, p', p'')`` at one ``u`` with plain floats (the per-period fast path)."""
+        if u <= 0.0:
+            return 0.0, 0.0, 0.0
+        if u >= 1.0:
+            return 1.0, 0.0, 0.0
+        return self._eval_one(u)
+
+    def _eval_one(self, u: float) -> tuple[float, float, float]:
+        p, dp, ddp = self._eval(np.array([u]))
+        return float(p[0]), float(dp[0]), float(ddp[0])
 
     def jerk(self, u: np.ndarray | float) -> np.ndarray:
         """``p'''(u)``, zero outside ``(0, 1)``."""
@@ -98,6 +111,9 @@ class Cubic(TimeLaw):
     def _eval(self, u: np.ndarray) -> Triple:
         return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u), 6.0 - 12.0 * u
 
+    def _eval_one(self, u: float) -> tuple[float, float, float]:
+        return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u), 6.0 - 12.0 * u
+
     def _jerk(self, u: np.ndarray) -> np.ndarray:
         return np.full_like(u, -12.0)
 
@@ -109,6 +125,14 @@ class Quintic(TimeLaw):
     peaks = Peaks(1.875, 10.0 / math.sqrt(3.0), 60.0)
 
     def _eval(self, u: np.ndarray) -> Triple:
+        u2 = u * u
+        return (
+            u2 * u * (10.0 + u * (-15.0 + 6.0 * u)),
+            u2 * (30.0 + u * (-60.0 + 30.0 * u)),
+            u * (60.0 + u * (-180.0 + 120.0 * u)),
+        )
+
+    def _eval_one(self, u: float) -> tuple[float, float, float]:
         u2 = u * u
         return (
             u2 * u * (10.0 + u * (-15.0 + 6.0 * u)),
@@ -129,6 +153,18 @@ class _PiecewiseJerk(TimeLaw):
         self._breaks = np.array(breaks)
         self._p0, self._v0 = np.array(p0), np.array(v0)
         self._a0, self._j = np.array(a0), np.array(j)
+        self._rows = list(zip(breaks, p0, v0, a0, j, strict=True))
+        self._break_list = list(breaks)
+
+    def _eval_one(self, u: float) -> tuple[float, float, float]:
+        k = max(0, bisect.bisect_right(self._break_list, u) - 1)
+        b, p0, v0, a0, j = self._rows[k]
+        dt = u - b
+        return (
+            p0 + dt * (v0 + dt * (a0 / 2.0 + dt * j / 6.0)),
+            v0 + dt * (a0 + dt * j / 2.0),
+            a0 + dt * j,
+        )
 
     def _phase(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = np.clip(np.searchsorted(self._breaks, u, side="right") - 1, 0, len(self._j) - 1)

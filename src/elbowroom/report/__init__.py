@@ -1,0 +1,1 @@
+"""Figures and reports (matplotlib; imported only by the report layer and the CLI)."""
