@@ -1,0 +1,105 @@
+"""The controller interface: built once, called every period.
+
+``controller.step(t, q, dq, obstacles) -> Command``: ``t`` [s] is the plant
+time (obstacles move with it), ``q``, ``dq`` the measured state, ``obstacles``
+an :class:`~elbowroom.obstacles.ObstacleSet` (or a list of obstacles or
+shapes, or a camera's point cloud). The command carries the joint torque
+(torque-level controllers) or joint velocity and position commands
+(velocity-level controllers) and a :class:`StepInfo` for the log.
+"""
+
+from __future__ import annotations
+
+import enum
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from elbowroom.robot.model import Robot
+
+
+class Status(enum.Enum):
+    """Normal outcomes of a step (misuse raises ElbowroomError instead)."""
+
+    TRACKING = "tracking"  #: following the reference
+    EMERGENCY = "emergency"  #: an obstacle within d_lim: reference stopped, arm yields
+    FINISHED = "finished"  #: the reference has ended; holding its end
+    INVALID_STATE = "invalid_state"  #: NaN/inf in the measured state: safe hold with damping
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one step saw and decided (SI units; ``k`` obstacles, ``r`` redundancy).
+
+    Attributes:
+        status: the step's :class:`Status`.
+        distances: ``d_j`` per obstacle (k,) [m] (``inf`` when none is seen).
+        forces: repulsive magnitude ``f_v(d_j)`` per obstacle (k,) [N].
+        f_N: generalized repulsive force on the self-motion coordinates (r,).
+        dx_N: self-motion velocity ``x_N' = N q'`` (r,).
+        psi: arm angle [rad] (NaN for arms without one).
+        emergency: True while in the emergency state.
+        saturated: True when a torque (or velocity) command was clipped to its limit.
+        invalid_state: True when the measured state had NaN or inf (safe command sent).
+        speed: the trajectory speed factor sigma in [0, 1].
+        tau: trajectory time [s] reached by the reference.
+        x_d: desired end-effector pose (4, 4).
+        x: measured end-effector pose (4, 4).
+        ee_error: end-effector position error |p_d - p| [m].
+    """
+
+    status: Status
+    distances: np.ndarray
+    forces: np.ndarray
+    f_N: np.ndarray
+    dx_N: np.ndarray
+    psi: float
+    emergency: bool
+    saturated: bool
+    invalid_state: bool
+    speed: float
+    tau: float
+    x_d: np.ndarray
+    x: np.ndarray
+    ee_error: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """One period's command: ``tau`` (n,) [N m] for torque control, or ``dq_cmd`` (n,)
+    [rad/s] and ``q_cmd`` (n,) [rad] for velocity/position control; ``info`` for the log."""
+
+    tau: np.ndarray | None
+    dq_cmd: np.ndarray | None
+    q_cmd: np.ndarray | None
+    info: StepInfo
+
+
+class Controller(ABC):
+    """Base of every controller: constant configuration, per-run state reset by :meth:`reset`.
+
+    Attributes:
+        robot: the model the controller uses.
+        period: control period [s].
+        mode: ``"torque"`` (Command.tau) or ``"velocity"`` (Command.dq_cmd, q_cmd).
+    """
+
+    robot: Robot
+    period: float
+    mode: str = "torque"
+
+    @abstractmethod
+    def reset(self, q0: Any) -> None:
+        """Start a new run from configuration ``q0``."""
+
+    @abstractmethod
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = ()) -> Command:
+        """One control period at plant time ``t`` [s]."""
+
+    @property
+    @abstractmethod
+    def finished(self) -> bool:
+        """True once the reference has ended."""

@@ -1,0 +1,186 @@
+"""Controller parameters, validated at construction (each error names its field)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from elbowroom.errors import InputError
+
+
+def _nonneg(value: float, name: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0):
+        raise InputError(name, value, "must be a finite number >= 0")
+    return v
+
+
+def _positive(value: float, name: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(name, value, "must be a finite number > 0")
+    return v
+
+
+def gain_matrix(value: Any, dim: int, name: str, positive: bool = False,
+                allow_zero: bool = True) -> np.ndarray:
+    """A gain as a (dim, dim) symmetric matrix from a scalar, a (dim,) diagonal or a matrix.
+
+    The matrix must be positive semidefinite (definite when ``positive``).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, value, "expected a number, a diagonal or a matrix") from None
+    if arr.ndim == 0:
+        arr = np.eye(dim) * float(arr)
+    elif arr.shape == (dim,):
+        arr = np.diag(arr)
+    elif arr.shape != (dim, dim):
+        raise InputError(name, value, f"expected a scalar, {dim} values or a ({dim}, {dim}) matrix")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(name, value, "must be finite")
+    if not np.allclose(arr, arr.T, atol=1e-12 * max(1.0, float(np.abs(arr).max()))):
+        raise InputError(name, value, "must be symmetric")
+    eig = np.linalg.eigvalsh(0.5 * (arr + arr.T))
+    if positive and eig[0] <= 0:
+        raise InputError(name, value, "must be positive definite (every eigenvalue > 0)")
+    if eig[0] < -1e-12 * max(1.0, float(abs(eig[-1]))):
+        raise InputError(name, value, "must be >= 0 (positive semidefinite)")
+    if not allow_zero and not np.any(arr):
+        raise InputError(name, value, "must not be zero")
+    return 0.5 * (arr + arr.T)
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """Cartesian inner loop ``x''* = x_d'' + K_D (x_d' - x') + K_P (x_d - x)``.
+
+    ``kp`` [1/s^2] and ``kd`` [1/s]: scalars, or one per task row (6 for pose:
+    3 position then 3 orientation; 3 for position). Default: critically damped
+    at 25 rad/s.
+    """
+
+    kp: float | tuple[float, ...] = 625.0
+    kd: float | tuple[float, ...] = 50.0
+
+    def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(K_P, K_D)`` as (m,) diagonals, checked >= 0."""
+        out = []
+        for name in ("kp", "kd"):
+            raw = getattr(self, name)
+            try:
+                arr = np.asarray(raw, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise InputError(f"gains.{name}", raw, "expected numbers") from None
+            if arr.size not in (1, m):
+                raise InputError(f"gains.{name}", raw, f"expected 1 or {m} values")
+            if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise InputError(f"gains.{name}", raw, "gains must be finite and >= 0")
+            out.append(np.broadcast_to(arr, (m,)).copy())
+        return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class Avoidance:
+    """Repulsion and self-motion (SPEC §4–5).
+
+    Attributes:
+        K: repulsion gain [N m] of ``f_v = K (1/d - 1/d_safe)``; or give ``f_max`` [N].
+        f_max: saturation force at ``d_lim`` [N]; give exactly one of K and f_max.
+        d_safe: distance below which repulsion acts [m].
+        d_lim: distance at and below which the force saturates (and emergency starts) [m].
+        M_N: self-motion mass (scalar or r x r SPD; 0 for the first-order case).
+        D_N: self-motion damping (scalar or r x r SPD).
+        K_N: optional spring toward the initial self-motion posture (default 0).
+        k_v: velocity gain [1/s] tracking ``x_N'* = f_N / D_N`` when ``M_N = 0``.
+        enabled: False turns repulsion off (self-motion is then only damped).
+    """
+
+    K: float | None = 6.0
+    f_max: float | None = None
+    d_safe: float = 0.05
+    d_lim: float = 0.01
+    M_N: Any = 0.2
+    D_N: Any = 1.0
+    K_N: Any = 0.0
+    k_v: float = 50.0
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        if (self.K is None) == (self.f_max is None):
+            raise InputError("avoidance.K", self.K, "give exactly one of K and f_max")
+        if self.K is not None:
+            _positive(self.K, "avoidance.K")
+        if self.f_max is not None:
+            _positive(self.f_max, "avoidance.f_max")
+        _positive(self.d_safe, "avoidance.d_safe")
+        _positive(self.d_lim, "avoidance.d_lim")
+        if not self.d_lim < self.d_safe:
+            raise InputError("avoidance.d_lim", self.d_lim, f"must be < d_safe = {self.d_safe} [m]")
+        _positive(self.k_v, "avoidance.k_v")
+
+    def matrices(self, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M_N, D_N, K_N)`` as (r, r) matrices; M_N may be zero, D_N is positive definite."""
+        M = gain_matrix(self.M_N, r, "avoidance.M_N")
+        if np.any(M) and np.linalg.eigvalsh(M)[0] <= 0:
+            raise InputError("avoidance.M_N", self.M_N, "must be 0 or positive definite")
+        D = gain_matrix(self.D_N, r, "avoidance.D_N", positive=True)
+        K = gain_matrix(self.K_N, r, "avoidance.K_N")
+        return M, D, K
+
+
+@dataclass(frozen=True)
+class Emergency:
+    """The emergency state (SPEC §6).
+
+    Attributes:
+        enabled: False disables it (repulsion then only acts in the null space).
+        stop_time: time for the reference to ramp to a stop, and back [s].
+        gain_scale: factor on K_P, K_D while in emergency, in [0, 1].
+        hysteresis: leave only when every d_j > d_lim + hysteresis [m].
+        hold_time: ... for this long [s].
+        joint_space_repulsion: apply the repulsive torque in joint space (the arm may
+            yield, the end effector may leave its path) rather than only in the null space.
+    """
+
+    enabled: bool = True
+    stop_time: float = 0.3
+    gain_scale: float = 0.2
+    hysteresis: float = 0.005
+    hold_time: float = 0.3
+    joint_space_repulsion: bool = True
+
+    def __post_init__(self) -> None:
+        _positive(self.stop_time, "emergency.stop_time")
+        g = _nonneg(self.gain_scale, "emergency.gain_scale")
+        if g > 1:
+            raise InputError("emergency.gain_scale", self.gain_scale, "must be in [0, 1]")
+        _nonneg(self.hysteresis, "emergency.hysteresis")
+        _nonneg(self.hold_time, "emergency.hold_time")
+
+
+@dataclass(frozen=True)
+class ControlOptions:
+    """Everything a controller is built with besides the robot and the reference."""
+
+    period: float = 0.001
+    task: str | None = None
+    gains: TaskGains = field(default_factory=TaskGains)
+    avoidance: Avoidance = field(default_factory=Avoidance)
+    emergency: Emergency = field(default_factory=Emergency)
+    damping_threshold: float = 1e-2
+    damping_max: float = 5e-2
+    saturate: bool = True
+    hold_damping: float = 5.0
+
+    def __post_init__(self) -> None:
+        _positive(self.period, "control.period")
+        if self.task not in (None, "pose", "position"):
+            raise InputError("control.task", self.task, "expected 'pose' or 'position'")
+        _positive(self.damping_threshold, "control.damping_threshold")
+        _nonneg(self.damping_max, "control.damping_max")
+        _nonneg(self.hold_damping, "control.hold_damping")
