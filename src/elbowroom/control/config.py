@@ -25,8 +25,9 @@ def _positive(value: float, name: str) -> float:
     return v
 
 
-def gain_matrix(value: Any, dim: int, name: str, positive: bool = False,
-                allow_zero: bool = True) -> np.ndarray:
+def gain_matrix(
+    value: Any, dim: int, name: str, positive: bool = False, allow_zero: bool = True
+) -> np.ndarray:
     """A gain as a (dim, dim) symmetric matrix from a scalar, a (dim,) diagonal or a matrix.
 
     The matrix must be positive semidefinite (definite when ``positive``).
@@ -61,11 +62,12 @@ class TaskGains:
 
     ``kp`` [1/s^2] and ``kd`` [1/s]: scalars, or one per task row (6 for pose:
     3 position then 3 orientation; 3 for position). Default: critically damped
-    at 25 rad/s.
+    at 50 rad/s (``kp = 50^2``, ``kd = 2 * 50``), which keeps the error that the
+    1 ms zero-order hold adds below a micrometre on the seed's motions.
     """
 
-    kp: float | tuple[float, ...] = 625.0
-    kd: float | tuple[float, ...] = 50.0
+    kp: float | tuple[float, ...] = 2500.0
+    kd: float | tuple[float, ...] = 100.0
 
     def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """``(K_P, K_D)`` as (m,) diagonals, checked >= 0."""

@@ -1,0 +1,82 @@
+"""Damped pseudo-inverse and a null-space basis that stays continuous in time.
+
+One SVD of the task Jacobian per step, ``J = U diag(s) V^T``, gives both:
+
+- ``J^+ = V diag(s / (s^2 + lambda^2)) U^T`` with damped least squares near
+  singularities: ``lambda^2 = (1 - (s_min / eps)^2) lambda_max^2`` when
+  ``s_min < eps``, else 0 (smooth in ``s_min``; Chiaverini 1997);
+- ``N = V[:, m:]^T`` (r, n), orthonormal rows, ``J N^T = 0``.
+
+The SVD's null vectors flip sign and rotate among themselves from one step to
+the next; :meth:`NullSpace.update` aligns them with the previous step's basis
+(a sign for r = 1, the orthogonal Procrustes rotation for r > 1), so that
+``N`` is continuous and its time derivative ``N'`` can be taken by differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from elbowroom.errors import InputError
+
+
+class NullSpace:
+    """Per-step pseudo-inverse and continuous null-space basis of an (m, n) Jacobian."""
+
+    def __init__(self, m: int, n: int, eps: float = 1e-2, lambda_max: float = 5e-2) -> None:
+        if not m < n:
+            raise InputError(
+                "task",
+                f"m = {m}, n = {n}",
+                "has no redundancy: the task needs fewer rows than the robot has "
+                "joints (use a position task, or a robot with more joints)",
+            )
+        self.m, self.n, self.r = m, n, n - m
+        self.eps = float(eps)
+        self.lambda_max2 = float(lambda_max) ** 2
+        self.N = np.zeros((self.r, n))
+        self.N_dot = np.zeros((self.r, n))
+        self.pinv = np.zeros((n, m))
+        self.sigma_min = 0.0
+        self.damping2 = 0.0
+        self._has_prev = False
+
+    def reset(self) -> None:
+        """Forget the previous basis (the next update starts a new continuous sequence)."""
+        self._has_prev = False
+        self.N_dot[:] = 0.0
+
+    def update(self, J: np.ndarray, dt: float, orient: np.ndarray | None = None) -> None:
+        """Factor ``J`` (m, n); update ``pinv``, ``N``, ``N_dot`` (by difference over ``dt``).
+
+        ``orient`` (n,): at the first update after :meth:`reset` and for r = 1, the sign
+        of ``N`` is chosen so that ``orient @ N^T > 0`` (SRS arms: ``J_psi``, so ``+x_N``
+        raises the arm angle); afterwards continuity alone keeps the sign.
+        """
+        U, s, Vt = np.linalg.svd(J)
+        smin = float(s[-1])
+        lam2 = 0.0
+        if smin < self.eps:
+            lam2 = (1.0 - (smin / self.eps) ** 2) * self.lambda_max2
+        self.sigma_min, self.damping2 = smin, lam2
+        inv = s / (s * s + lam2)
+        self.pinv = (Vt[: self.m].T * inv) @ U.T
+        N = Vt[self.m :]
+        if self.r == 1:
+            if self._has_prev:
+                if float(N[0] @ self.N[0]) < 0.0:
+                    N = -N
+            elif orient is not None and float(orient @ N[0]) < 0.0:
+                N = -N
+        elif self._has_prev:
+            # Orthogonal Procrustes: the rotation Q of the new basis closest to the old one.
+            A = self.N @ N.T
+            Ua, _, Vta = np.linalg.svd(A)
+            N = (Ua @ Vta) @ N
+        if self._has_prev:
+            np.subtract(N, self.N, out=self.N_dot)
+            self.N_dot /= dt
+        else:
+            self.N_dot[:] = 0.0
+        self.N = np.ascontiguousarray(N)
+        self._has_prev = True

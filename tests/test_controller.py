@@ -1,0 +1,207 @@
+"""The inverse-dynamics controller: exact null space, closed loops on the ideal plant,
+emergency, the first-order self-motion case, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import elbowroom as er
+from elbowroom.control.config import Avoidance, ControlOptions, Emergency, TaskGains
+from elbowroom.control.nullspace import NullSpace
+from elbowroom.control.osc import InverseDynamicsController
+from elbowroom.errors import InputError
+from elbowroom.geometry.shapes import Sphere
+from elbowroom.obstacles import Obstacle, Waypoints, obstacle_set
+from plant import simulate
+
+Q0 = np.radians([10, 40, -20, 70, 15, 30, 0])
+
+
+@pytest.fixture(scope="module")
+def seed7() -> er.Robot:
+    return er.load_robot("seed7")
+
+
+def line_from(robot: er.Robot, q: np.ndarray, delta: list[float], T: float) -> er.Trajectory:
+    start = robot.fk(q)
+    end = start.copy()
+    end[:3, 3] += delta
+    return er.plan_line(start, end, T)
+
+
+def beside_elbow(robot: er.Robot, q: np.ndarray, gap: float, radius: float = 0.03) -> Obstacle:
+    """A ball ``gap`` from the elbow capsule, on the side the elbow would swing to."""
+    S, E, W = robot.srs_points(q)
+    u = (W - S) / np.linalg.norm(W - S)
+    e = (E - S) - ((E - S) @ u) * u
+    tangent = np.cross(u, e / np.linalg.norm(e))
+    return Obstacle(Sphere(E + (0.05 + radius + gap) * tangent, radius))
+
+
+def test_null_space_is_exact_and_continuous(
+    robots: dict[str, er.Robot], rng: np.random.Generator
+) -> None:
+    for name, m in (("seed7", 6), ("panda", 6), ("iiwa14", 6), ("seed5", 3)):
+        robot = robots[name]
+        ns = NullSpace(m, robot.n)
+        q = robot.random_configuration(rng, margin=0.3)
+        dq = rng.uniform(-1, 1, robot.n)
+        prev = None
+        undamped = 0
+        for _ in range(200):
+            J = robot.jacobian(q, "pose" if m == 6 else "position")
+            ns.update(J, 1e-3)
+            assert np.abs(J @ ns.N.T).max() <= 1e-10
+            np.testing.assert_allclose(ns.N @ ns.N.T, np.eye(robot.n - m), atol=1e-12)
+            lam = rng.normal(size=robot.n - m) * 100
+            b = rng.normal(size=m)
+            # Self-motion never reaches the task: J N^T lambda = 0 for any lambda.
+            assert np.abs(J @ (ns.N.T @ lam)).max() < 1e-9
+            if ns.damping2 == 0.0:  # away from singularities J^+ is exact
+                undamped += 1
+                np.testing.assert_allclose(J @ ns.pinv, np.eye(m), atol=1e-10)
+                np.testing.assert_allclose(J @ (ns.pinv @ b + ns.N.T @ lam), b, atol=1e-9)
+            if prev is not None:
+                assert np.abs(ns.N - prev).max() < 1e-2, "no sign or basis jumps"
+            prev = ns.N.copy()
+            q = q + dq * 1e-3
+        assert undamped > 0
+
+
+def test_task_acceleration_equals_inner_loop_demand(seed7: er.Robot) -> None:
+    """With repulsion acting in the null space, J q'' + h = x''* to 1e-9 (plant = model)."""
+    q = Q0.copy()
+    ref = line_from(seed7, q, [0.05, 0.0, 0.0], 2.0)
+    ctl = InverseDynamicsController(seed7, ref)
+    ctl.reset(q)
+    obs = obstacle_set([beside_elbow(seed7, q, 0.03)])
+    rng = np.random.default_rng(0)
+    kp, kd = ctl.kp, ctl.kd
+    for k in range(30):
+        dq = rng.uniform(-0.3, 0.3, 7)
+        cmd = ctl.step(k * 1e-3, q, dq, obs)
+        assert not cmd.info.saturated and not cmd.info.emergency
+        assert np.abs(cmd.info.f_N).max() > 0.1, "repulsion is acting"
+        pose_d, vel_d, acc_d = ctl.override.reference()
+        T = seed7.fk(q)
+        e = np.concatenate([pose_d[:3, 3] - T[:3, 3], pin.log3(pose_d[:3, :3] @ T[:3, :3].T)])
+        J = seed7.jacobian(q)
+        a_star = acc_d + kd * (vel_d - J @ dq) + kp * e
+        ddq = seed7.forward_dynamics(q, dq, cmd.tau, friction=False)
+        task_acc = J @ ddq + seed7.jacobian_dot_times_v(q, dq)
+        assert np.abs(task_acc - a_star).max() < 1e-9 * max(1.0, np.abs(a_star).max())
+
+
+def test_closed_loop_tracks_a_quintic_line(seed7: er.Robot) -> None:
+    ref = line_from(seed7, Q0, [0.1, -0.08, 0.05], 2.0)
+    ctl = InverseDynamicsController(seed7, ref, ControlOptions(avoidance=Avoidance(enabled=False)))
+    log = simulate(seed7, ctl, Q0, 2300)
+    assert log["err"].max() <= 1e-6, log["err"].max()
+    assert ctl.finished
+
+
+def test_static_obstacle_turns_the_elbow_not_the_hand(seed7: er.Robot) -> None:
+    q = np.radians([0, 50, 0, 25, 0, 40, 0])
+    obs = obstacle_set([beside_elbow(seed7, q, 0.015)])
+    ref = line_from(seed7, q, [0.0, 0.0, 0.01], 1.0)
+    ctl = InverseDynamicsController(seed7, ref, ControlOptions(avoidance=Avoidance(D_N=5.0)))
+    log = simulate(seed7, ctl, q, 3000, obs)
+    psi = np.unwrap(log["psi"])
+    turn = math.degrees(psi[-1] - psi[0])
+    assert log["d"][0] == pytest.approx(0.015, abs=1e-9)
+    assert log["err"].max() <= 1e-4, log["err"].max()
+    assert abs(turn) >= 20.0, turn
+    assert log["d"][-1] >= 0.045 and not log["emergency"].any()
+
+
+def test_emergency_stops_the_reference_and_resumes(seed7: er.Robot) -> None:
+    q = Q0.copy()
+    ref = line_from(seed7, q, [0.06, 0.0, 0.0], 3.0)
+    ctl = InverseDynamicsController(
+        seed7, ref, ControlOptions(emergency=Emergency(stop_time=0.2, hold_time=0.2))
+    )
+    S, E, W = seed7.srs_points(q)
+    mid = 0.5 * (E + W)
+    # A ball that dives onto the forearm, waits, and leaves again.
+    away = mid + np.array([0.0, 0.0, 0.35])
+    close = mid + np.array([0.0, 0.0, 0.05 + 0.03 + 0.004])
+    ball = Obstacle(
+        Sphere(away, 0.03), Waypoints([0.0, 0.5, 1.2, 1.6, 2.2], [away, close, close, away, away])
+    )
+    obs = obstacle_set([ball])
+    log = simulate(seed7, ctl, q, 6000, obs)
+    em = log["emergency"].astype(bool)
+    assert em.any(), "it entered emergency"
+    first = int(np.argmax(em))
+    assert log["d"].min() > 0.0, "no collision"
+    # The reference came to a stop inside the emergency.
+    assert log["speed"][em].min() == 0.0
+    assert not em[-1], "it left the emergency"
+    assert ctl.finished
+    assert log["err"][-500:].max() < 1e-4, "the task completed"
+    assert first > 0
+
+
+def test_first_order_self_motion_time_constant(seed7: er.Robot) -> None:
+    """M_N = 0: x_N' answers a step in f_N as 1 - exp(-k_v t) (time constant 1/k_v, 5%)."""
+    k_v = 20.0
+    ref = line_from(seed7, Q0, [0.0, 0.0, 0.001], 0.5)
+    ctl = InverseDynamicsController(
+        seed7,
+        ref,
+        ControlOptions(
+            avoidance=Avoidance(M_N=0.0, D_N=2.0, k_v=k_v), emergency=Emergency(enabled=False)
+        ),
+    )
+    # A constant repulsive torque from t = 0.6 s: f_N = N tau_v is then (nearly) a step.
+    tau_v = np.array([0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0])
+    step_at = 600
+
+    def repulsion(t: float, q: np.ndarray, obstacles: object):  # type: ignore[no-untyped-def]
+        on = t >= step_at * 1e-3 - 1e-12
+        return (tau_v if on else np.zeros(7)), np.array([0.02]), np.array([1.0 if on else 0.0])
+
+    ctl._repulsion = repulsion  # type: ignore[method-assign]
+    log = simulate(seed7, ctl, Q0, 1000)
+    x = log["dx_N"][:, 0]
+    f = log["f_N"][:, 0]
+    target = f[step_at + 1 :] / 2.0  # x_N'* = f_N / D_N
+    resp = x[step_at + 1 :] / target
+    t = np.arange(len(resp)) * 1e-3
+    tau_meas = np.interp(1 - math.exp(-1), resp[:200], t[:200])
+    assert tau_meas == pytest.approx(1.0 / k_v, rel=0.05), tau_meas
+    assert resp[-1] == pytest.approx(1.0, abs=0.02)
+
+
+def test_bad_input(seed7: er.Robot, robots: dict[str, er.Robot]) -> None:
+    ref = line_from(seed7, Q0, [0.01, 0, 0], 1.0)
+    with pytest.raises(InputError, match="gains.kp"):
+        InverseDynamicsController(seed7, ref, ControlOptions(gains=TaskGains(kp=-1.0)))
+    with pytest.raises(InputError, match="avoidance.M_N"):
+        InverseDynamicsController(
+            seed7, ref, ControlOptions(avoidance=Avoidance(M_N=[[1.0, 0.0], [0.0, 1.0]]))
+        )
+    with pytest.raises(InputError, match="avoidance.D_N.*positive definite"):
+        InverseDynamicsController(seed7, ref, ControlOptions(avoidance=Avoidance(D_N=0.0)))
+    with pytest.raises(InputError, match="d_lim"):
+        Avoidance(d_lim=0.06)
+    with pytest.raises(InputError, match="exactly one of K and f_max"):
+        Avoidance(K=6.0, f_max=480.0)
+    with pytest.raises(InputError, match="period"):
+        ControlOptions(period=0.0)
+    s5 = robots["seed5"]
+    ref5 = line_from(s5, np.zeros(5) + 0.3, [0.01, 0, 0], 1.0)
+    with pytest.raises(InputError, match="no redundancy"):
+        InverseDynamicsController(s5, ref5, ControlOptions(task="pose"))
+    ctl = InverseDynamicsController(seed7, ref)
+    ctl.reset(Q0)
+    ctl.step(0.0, Q0, np.zeros(7))
+    bad = Q0.copy()
+    bad[2] = np.nan
+    cmd = ctl.step(0.001, bad, np.array([0.1, np.inf, 0, 0, 0, 0, 0]))
+    assert cmd.info.invalid_state and np.all(np.isfinite(cmd.tau))
+    np.testing.assert_allclose(cmd.tau, seed7.gravity(Q0) - 5.0 * np.array([0.1, 0, 0, 0, 0, 0, 0]))
