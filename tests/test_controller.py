@@ -124,7 +124,7 @@ def test_emergency_stops_the_reference_and_resumes(seed7: er.Robot) -> None:
     ctl = InverseDynamicsController(
         seed7, ref, ControlOptions(emergency=Emergency(stop_time=0.2, hold_time=0.2))
     )
-    S, E, W = seed7.srs_points(q)
+    _, E, W = seed7.srs_points(q)
     mid = 0.5 * (E + W)
     # A ball that dives onto the forearm, waits, and leaves again.
     away = mid + np.array([0.0, 0.0, 0.35])
@@ -179,13 +179,13 @@ def test_first_order_self_motion_time_constant(seed7: er.Robot) -> None:
 
 def test_bad_input(seed7: er.Robot, robots: dict[str, er.Robot]) -> None:
     ref = line_from(seed7, Q0, [0.01, 0, 0], 1.0)
-    with pytest.raises(InputError, match="gains.kp"):
+    with pytest.raises(InputError, match=r"gains\.kp"):
         InverseDynamicsController(seed7, ref, ControlOptions(gains=TaskGains(kp=-1.0)))
-    with pytest.raises(InputError, match="avoidance.M_N"):
+    with pytest.raises(InputError, match=r"avoidance\.M_N"):
         InverseDynamicsController(
             seed7, ref, ControlOptions(avoidance=Avoidance(M_N=[[1.0, 0.0], [0.0, 1.0]]))
         )
-    with pytest.raises(InputError, match="avoidance.D_N.*positive definite"):
+    with pytest.raises(InputError, match=r"avoidance\.D_N.*positive definite"):
         InverseDynamicsController(seed7, ref, ControlOptions(avoidance=Avoidance(D_N=0.0)))
     with pytest.raises(InputError, match="d_lim"):
         Avoidance(d_lim=0.06)
