@@ -1,6 +1,7 @@
 """Damped pseudo-inverse and a null-space basis that stays continuous in time.
 
-One SVD of the task Jacobian per step, ``J = U diag(s) V^T``, gives both:
+One SVD of the task Jacobian per step (LAPACK ``dgesvd`` called directly: half
+the cost of ``np.linalg.svd``'s wrapper on this small matrix), ``J = U diag(s) V^T``, gives both:
 
 - ``J^+ = V diag(s / (s^2 + lambda^2)) U^T`` with damped least squares near
   singularities: ``lambda^2 = (1 - (s_min / eps)^2) lambda_max^2`` when
@@ -16,6 +17,7 @@ the next; :meth:`NullSpace.update` aligns them with the previous step's basis
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dgesvd as _gesvd
 
 from elbowroom.errors import InputError
 
@@ -53,7 +55,9 @@ class NullSpace:
         of ``N`` is chosen so that ``orient @ N^T > 0`` (SRS arms: ``J_psi``, so ``+x_N``
         raises the arm angle); afterwards continuity alone keeps the sign.
         """
-        U, s, Vt = np.linalg.svd(J)
+        U, s, Vt, info = _gesvd(J, compute_uv=1, full_matrices=1)
+        if info != 0:  # LAPACK did not converge (never seen on finite input)
+            U, s, Vt = np.linalg.svd(J)
         smin = float(s[-1])
         lam2 = 0.0
         if smin < self.eps:

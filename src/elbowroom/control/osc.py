@@ -37,24 +37,22 @@ from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.control.selfmotion import SelfMotionFilter
 from elbowroom.errors import InputError
+from elbowroom.robot.armangle import arm_angle_from_points
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
 from elbowroom.trajectory.override import SpeedOverride
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_OBSTACLES: tuple[()] = ()
+_EMPTY = np.zeros(0)
+_EMPTY.flags.writeable = False
 
 
-def _psi_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
-    from elbowroom.robot.armangle import arm_angle_from_points
+class RedundancyController(Controller):
+    """What every controller here shares: the reference through its speed override,
+    the null space, the self-motion filter, the repulsion and the emergency state.
 
-    return arm_angle_from_points(S, E, W)
-
-
-class InverseDynamicsController(Controller):
-    """The seed's controller (torque level).
-
-    Args:
+    Subclasses write :meth:`step`. Args:
         robot: the model (also the arm's collision capsules).
         reference: an end-effector trajectory (``space == "pose"``), e.g. from
             :func:`~elbowroom.plan_line` or :func:`~elbowroom.trajectory.plan_entries`.
@@ -63,7 +61,7 @@ class InverseDynamicsController(Controller):
     """
 
     mode = "torque"
-    #: repulsion acts through the null space (False in the no-avoidance baseline)
+    #: the repulsive law acts (False in the no-avoidance baseline)
     uses_repulsion = True
 
     def __init__(
@@ -93,6 +91,7 @@ class InverseDynamicsController(Controller):
         self.selfmotion = SelfMotionFilter(opts.avoidance, self.r)
         av = opts.avoidance
         self.law = RepulsiveLaw(d_safe=av.d_safe, d_lim=av.d_lim, K=av.K, f_max=av.f_max)
+        self.repulsion_on = bool(av.enabled and self.uses_repulsion)
         self.override = SpeedOverride(reference, ramp_time=opts.emergency.stop_time)
         self.emergency = EmergencyState(opts.emergency, av.d_lim, self.override)
         self.geometry = arm_geometry(robot)
@@ -101,8 +100,11 @@ class InverseDynamicsController(Controller):
         self._ee = robot._ee
         self._srs = robot._srs_frames
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
-        self._lower = np.tril_indices(self.n, -1)
         self._zero = np.zeros(self.n)
+        self._err = np.empty(6)
+        self._friction = bool(np.any(robot.viscous) or np.any(robot.coulomb))
+        #: the last step's obstacle query (an ArmProximity), None without obstacles
+        self.last_proximity: Any = None
         self.reset(None)
 
     # ---------------------------------------------------------------- lifecycle
@@ -119,84 +121,75 @@ class InverseDynamicsController(Controller):
     def finished(self) -> bool:
         return self.override.finished and not self.emergency.active
 
-    # --------------------------------------------------------------------- step
-    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+    # ------------------------------------------------------------------ shared
+    def _check_state(self, q: Any, dq: Any) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(q, dq, valid)``: arrays of the right shape; valid False on NaN or inf."""
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq, dtype=float)
         if q.shape != (self.n,) or dq.shape != (self.n,):
             raise InputError("q, dq", (q.shape, dq.shape), f"expected shapes ({self.n},)")
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
-            return self._safe_hold(q, dq)
-        self._q_valid = q.copy()
-        dt = self.period
-        ref = self.override.reference() if self._k == 0 else self.override.advance(dt)
+        # NaN or inf anywhere makes the sum non-finite (one reduction per vector).
+        return q, dq, math.isfinite(float(q.sum()) + float(dq.sum()))
+
+    def _next_reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference for this period (its start at the first step)."""
+        ref = self.override.reference() if self._k == 0 else self.override.advance(self.period)
         self._k += 1
+        return ref
+
+    def _kinematics(
+        self, q: np.ndarray, dq: np.ndarray | None
+    ) -> tuple[Any, np.ndarray, np.ndarray | None]:
+        """``(T_ee, J (m, n), h (m,) or None)``; joint Jacobians stay in ``data.J`` for repulsion."""
         model, data = self._model, self._data
-
-        # Model terms in one pass: M (upper triangle), C q' + G, joint Jacobians, placements.
-        pin.computeAllTerms(model, data, q, dq)
+        pin.computeJointJacobians(model, data, q)
+        drift = None
+        if dq is not None:
+            pin.forwardKinematics(model, data, q, dq, self._zero)
+            drift = pin.getFrameClassicalAcceleration(model, data, self._ee, _LWA).vector[self.rows]
         T = pin.updateFramePlacement(model, data, self._ee)
-        J6 = pin.getFrameJacobian(model, data, self._ee, _LWA)
-        pin.forwardKinematics(model, data, q, dq, self._zero)
-        drift = pin.getFrameClassicalAcceleration(model, data, self._ee, _LWA).vector
-        M = data.M
-        M[self._lower] = M.T[self._lower]
-        eta = (
-            data.nle
-            + self.robot.viscous * dq
-            + self.robot.coulomb * np.tanh(dq / self.robot.coulomb_eps)
+        J = pin.getFrameJacobian(model, data, self._ee, _LWA)[self.rows]
+        return T, J, drift
+
+    def _task_error(self, pose_d: np.ndarray, T: Any) -> np.ndarray:
+        """``[p_d - p; log(R_d R^T)]`` (6,), world frame (a view reused every step)."""
+        err = self._err
+        err[:3] = pose_d[:3, 3] - T.translation
+        err[3:] = pin.log3(pose_d[:3, :3] @ T.rotation.T)
+        return err
+
+    def _arm_angle(self, q: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """``(psi, orient)``: the arm angle, and ``J_psi`` at the first step (null-space sign)."""
+        if self._srs is None:
+            return math.nan, None
+        model, data = self._model, self._data
+        fs, fe, fw = self._srs
+        psi = arm_angle_from_points(
+            pin.updateFramePlacement(model, data, fs).translation,
+            pin.updateFramePlacement(model, data, fe).translation,
+            pin.updateFramePlacement(model, data, fw).translation,
         )
+        return psi, (self.robot.arm_angle_jacobian(q) if self._k == 1 else None)
 
-        # Cartesian inner loop.
-        rows = self.rows
-        p, R = T.translation, T.rotation
-        pose_d, vel_d, acc_d = ref
-        err = np.empty(6)
-        err[:3] = pose_d[:3, 3] - p
-        err[3:] = pin.log3(pose_d[:3, :3] @ R.T)
-        J = J6[rows]
-        xdot = J @ dq
-        gain = self.emergency.gain
-        a_star = acc_d[rows] + gain * (self.kd * (vel_d[rows] - xdot) + self.kp * err[rows])
+    def _status(self) -> Status:
+        if self.emergency.active:
+            return Status.EMERGENCY
+        return Status.FINISHED if self.override.finished else Status.TRACKING
 
-        # Null space (sign fixed by the arm angle at the first step for SRS arms).
-        orient = None
-        psi = math.nan
-        if self._srs is not None:
-            S, E, W = (data.oMf[f].translation for f in self._update_srs(model, data))
-            psi = _psi_from_points(S, E, W)
-            if self._k == 1:
-                orient = self.robot.arm_angle_jacobian(q)
-        self.nullspace.update(J, dt, orient)
-        N = self.nullspace.N
-        dx_N = N @ dq
-        h_N = self.nullspace.N_dot @ dq
-
-        # Repulsion.
-        tau_v, distances, forces = self._repulsion(t, q, obstacles)
-        f_N = N @ tau_v if self.uses_repulsion else np.zeros(self.r)
-        d_min = float(distances.min()) if distances.size else math.inf
-        self.emergency.update(d_min, dt)
-
-        lam = self.selfmotion.acceleration(f_N, dx_N, h_N, dt)
-        ddq = self.nullspace.pinv @ (a_star - drift[rows]) + N.T @ lam
-        tau = M @ ddq + eta
-        if self.emergency.active and self.options.emergency.joint_space_repulsion:
-            tau += tau_v
-        saturated = False
-        if self.options.saturate:
-            clipped = np.clip(tau, -self._tau_max, self._tau_max)
-            saturated = bool(np.any(clipped != tau))
-            tau = clipped
-        status = (
-            Status.EMERGENCY
-            if self.emergency.active
-            else Status.FINISHED
-            if self.override.finished
-            else Status.TRACKING
-        )
-        info = StepInfo(
-            status=status,
+    def _info(
+        self,
+        ref_pose: np.ndarray,
+        T: Any,
+        err: np.ndarray,
+        distances: np.ndarray,
+        forces: np.ndarray,
+        f_N: np.ndarray,
+        dx_N: np.ndarray,
+        psi: float,
+        saturated: bool,
+    ) -> StepInfo:
+        return StepInfo(
+            status=self._status(),
             distances=distances,
             forces=forces,
             f_N=f_N,
@@ -207,46 +200,52 @@ class InverseDynamicsController(Controller):
             invalid_state=False,
             speed=self.override.sigma,
             tau=self.override.tau,
-            x_d=pose_d,
+            x_d=ref_pose,
             x=T.homogeneous,
-            ee_error=float(np.linalg.norm(err[:3])),
+            ee_error=math.sqrt(float(err[:3] @ err[:3])),
         )
-        return Command(tau=tau, dq_cmd=None, q_cmd=None, info=info)
 
     # ------------------------------------------------------------------ helpers
-    def _update_srs(self, model: pin.Model, data: pin.Data) -> tuple[int, int, int]:
-        assert self._srs is not None
-        for f in self._srs:
-            pin.updateFramePlacement(model, data, f)
-        return self._srs
-
     def _repulsion(
         self, t: float, q: np.ndarray, obstacles: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(tau_v (n,), d_j (k,), f_v(d_j) (k,))``."""
-        if obstacles is None or (isinstance(obstacles, (tuple, list)) and not obstacles):
-            return self._zero.copy(), np.zeros(0), np.zeros(0)
-        prox = self.geometry.query(q, obstacles, t)
-        d = prox.distance
-        f = self.law.force(d) if d.size else np.zeros(0)
-        if not self.options.avoidance.enabled or not np.any(f > 0.0):
-            return self._zero.copy(), d, (f if self.options.avoidance.enabled else np.zeros_like(d))
-        act = f > 0.0
-        F = prox.normal[act] * f[act, None]
-        tau_v = self.geometry.joint_torque(q, prox.point_arm[act], prox.capsule[act], F)
-        return tau_v, d, f
+        """``(tau_v (n,), d_j (k,), f_v(d_j) (k,))``, ``tau_v = sum_j J_p(p_j)^T f_v(d_j) n_j``.
 
-    def _safe_hold(self, q: np.ndarray, dq: np.ndarray) -> Command:
-        """Gravity at the last valid configuration minus damping on the finite velocities."""
-        q_ok = self._q_valid if self._q_valid is not None else np.zeros(self.n)
-        dq_ok = np.where(np.isfinite(dq), dq, 0.0) if dq.shape == (self.n,) else self._zero
-        tau = self.robot.gravity(q_ok) - self.options.hold_damping * dq_ok
-        tau = np.clip(tau, -self._tau_max, self._tau_max)
+        Uses this step's joint Jacobians (``data.J``, world frame): a force ``F`` at
+        world point ``p`` is the wrench ``[F; p x F]``, which maps to ``J^T [F; p x F]``
+        over the joints that move the point's link.
+        """
+        if obstacles is None or (isinstance(obstacles, (tuple, list)) and not obstacles):
+            self.last_proximity = None
+            return self._zero.copy(), _EMPTY, _EMPTY
+        prox = self.geometry.query(q, obstacles, t)
+        self.last_proximity = prox
+        d = prox.distance
+        forces = np.zeros(d.shape)
+        tau_v = self._zero.copy()
+        if not self.repulsion_on:
+            return tau_v, d, forces
+        law = self.law
+        Jw = self._data.J
+        support = self.geometry._support
+        for j, dj in enumerate(d.tolist()):
+            f = law.force(dj) if math.isfinite(dj) else 0.0
+            if f <= 0.0:
+                continue
+            forces[j] = f
+            nx, ny, nz = prox.normal[j].tolist()
+            px, py, pz = prox.point_arm[j].tolist()
+            Fx, Fy, Fz = f * nx, f * ny, f * nz
+            wrench = np.array([Fx, Fy, Fz, py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx])
+            tau_v += (wrench @ Jw) * support[int(prox.joint[j])]
+        return tau_v, d, forces
+
+    def _invalid_info(self) -> StepInfo:
         eye = np.eye(4)
-        info = StepInfo(
+        return StepInfo(
             status=Status.INVALID_STATE,
-            distances=np.zeros(0),
-            forces=np.zeros(0),
+            distances=_EMPTY,
+            forces=_EMPTY,
             f_N=np.zeros(self.r),
             dx_N=np.zeros(self.r),
             psi=math.nan,
@@ -259,4 +258,76 @@ class InverseDynamicsController(Controller):
             x=eye,
             ee_error=math.nan,
         )
+
+    def _safe_hold(self, q: np.ndarray, dq: np.ndarray) -> Command:
+        """Torque level: gravity at the last valid configuration minus damping on the
+        finite velocities (NaN never reaches the command)."""
+        q_ok = self._q_valid if self._q_valid is not None else np.zeros(self.n)
+        dq_ok = np.where(np.isfinite(dq), dq, 0.0)
+        tau = self.robot.gravity(q_ok) - self.options.hold_damping * dq_ok
+        tau = np.clip(tau, -self._tau_max, self._tau_max)
+        return Command(tau=tau, dq_cmd=None, q_cmd=None, info=self._invalid_info())
+
+
+class InverseDynamicsController(RedundancyController):
+    """The seed's controller (torque level); see the module docstring for the law."""
+
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+        q, dq, valid = self._check_state(q, dq)
+        if not valid:
+            return self._safe_hold(q, dq)
+        self._q_valid = q
+        dt = self.period
+        pose_d, vel_d, acc_d = self._next_reference()
+        T, J, drift = self._kinematics(q, dq)
+        assert drift is not None
+        rows = self.rows
+        err = self._task_error(pose_d, T)
+        gain = self.emergency.gain
+        a_star = acc_d[rows] + gain * (self.kd * (vel_d[rows] - J @ dq) + self.kp * err[rows])
+
+        psi, orient = self._arm_angle(q)
+        ns = self.nullspace
+        ns.update(J, dt, orient)
+        N = ns.N
+        dx_N = N @ dq
+
+        tau_v, distances, forces = self._repulsion(t, q, obstacles)
+        f_N = N @ tau_v
+        self.emergency.update(float(distances.min()) if distances.size else math.inf, dt)
+
+        ddq = ns.pinv @ (a_star - drift) + N.T @ self._null_acceleration(
+            q, dq, f_N, dx_N, tau_v, distances
+        )
+        tau = self._torque(q, dq, ddq, tau_v)
+        saturated = False
+        if self.options.saturate and float(np.max(np.abs(tau) - self._tau_max)) > 0.0:
+            tau = np.clip(tau, -self._tau_max, self._tau_max)
+            saturated = True
+        info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated)
         return Command(tau=tau, dq_cmd=None, q_cmd=None, info=info)
+
+    def _null_acceleration(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        f_N: np.ndarray,
+        dx_N: np.ndarray,
+        tau_v: np.ndarray,
+        distances: np.ndarray,
+    ) -> np.ndarray:
+        """``lambda`` (r,): the mass-damping self-motion law."""
+        return self.selfmotion.acceleration(f_N, dx_N, self.nullspace.N_dot @ dq, self.period)
+
+    def _torque(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray
+    ) -> np.ndarray:
+        """``M q'' + C q' + G`` by RNEA, plus known friction, plus ``tau_v`` in emergency."""
+        tau = pin.rnea(self._model, self._data, q, dq, ddq).copy()
+        if self._friction:
+            tau += self.robot.viscous * dq + self.robot.coulomb * np.tanh(
+                dq / self.robot.coulomb_eps
+            )
+        if self.emergency.active and self.options.emergency.joint_space_repulsion:
+            tau += tau_v
+        return tau

@@ -62,16 +62,29 @@ def _reference(u: np.ndarray) -> np.ndarray:
 
 
 def arm_angle_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
-    """``psi`` [rad] from the shoulder, elbow and wrist positions; 0 when the arm is stretched."""
-    w = W - S
-    u = w / np.linalg.norm(w)
-    r = E - S
-    e = r - (r @ u) * u
-    if np.linalg.norm(e) < 1e-12:
+    """``psi`` [rad] from the shoulder, elbow and wrist positions; 0 when the arm is stretched.
+
+    Plain float arithmetic (it runs every control period).
+    """
+    sx, sy, sz = float(S[0]), float(S[1]), float(S[2])
+    wx, wy, wz = float(W[0]) - sx, float(W[1]) - sy, float(W[2]) - sz
+    L = math.sqrt(wx * wx + wy * wy + wz * wz)
+    ux, uy, uz = wx / L, wy / L, wz / L
+    rx, ry, rz = float(E[0]) - sx, float(E[1]) - sy, float(E[2]) - sz
+    ru = rx * ux + ry * uy + rz * uz
+    ex, ey, ez = rx - ru * ux, ry - ru * uy, rz - ru * uz
+    if ex * ex + ey * ey + ez * ez < 1e-24:
         return 0.0
-    z0 = _reference(u)
-    v = z0 - (z0 @ u) * u
-    return math.atan2(float(u @ cross(v, e)), float(v @ e))
+    # Reference: world z, or world x within VERTICAL_TOL of vertical (|z x u| = |(uy, -ux)|).
+    if math.hypot(ux, uy) < VERTICAL_TOL:
+        zu = ux
+        vx, vy, vz = 1.0 - zu * ux, -zu * uy, -zu * uz
+    else:
+        zu = uz
+        vx, vy, vz = -zu * ux, -zu * uy, 1.0 - zu * uz
+    # u . (v x e) and v . e
+    y = (ux * (vy * ez - vz * ey) + uy * (vz * ex - vx * ez) + uz * (vx * ey - vy * ex))
+    return math.atan2(y, vx * ex + vy * ey + vz * ez)
 
 
 def arm_angle(robot: Robot, q: np.ndarray) -> float:

@@ -1,0 +1,141 @@
+"""Velocity-level variant for position- or velocity-controlled arms.
+
+    q'_cmd = J^+ (x_d' + K (x_d - x)) + N^T x_N'_cmd,     q_cmd <- q_cmd + q'_cmd dt
+
+with the same self-motion law integrated inside the controller,
+``M_N x_N''_cmd + D_N x_N'_cmd + K_N x_N = f_N`` (exactly, per period, for
+``M_N > 0``; ``x_N'_cmd = D_N^-1 (f_N - K_N x_N)`` for ``M_N = 0``), the same
+repulsion and the same emergency logic: in emergency the reference stops
+through the speed override, ``K`` is scaled and the repulsion is added in joint
+space as an admittance, ``q'_cmd += tau_v / D_joint``, so the arm yields.
+Joint velocity commands are clipped to the robot's ``dq_max`` (flagged) and
+the position command stays within the joint limits.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from elbowroom.control.base import Command
+from elbowroom.control.config import ControlOptions
+from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController
+from elbowroom.errors import InputError
+from elbowroom.robot.model import Robot
+from elbowroom.trajectory.base import Trajectory
+
+
+def velocity_defaults() -> ControlOptions:
+    """ControlOptions with the velocity-loop gain ``K = 20 1/s``."""
+    from elbowroom.control.config import TaskGains
+
+    return ControlOptions(gains=TaskGains(kp=20.0, kd=0.0))
+
+
+class VelocityController(RedundancyController):
+    """Differential kinematics with null-space self-motion; outputs ``dq_cmd`` and ``q_cmd``.
+
+    Args:
+        robot, reference, options: as :class:`~elbowroom.control.osc.InverseDynamicsController`;
+            ``options.gains.kp`` is the velocity-loop gain ``K`` [1/s] here (``kd`` unused).
+        joint_damping: admittance of the joint-space repulsion in emergency [N m s/rad].
+    """
+
+    mode = "velocity"
+
+    def __init__(
+        self,
+        robot: Robot,
+        reference: Trajectory,
+        options: ControlOptions | None = None,
+        joint_damping: float = 20.0,
+    ) -> None:
+        opts = options or velocity_defaults()
+        super().__init__(robot, reference, opts)
+        if float(np.max(self.kp)) * self.period >= 1.0:
+            raise InputError(
+                "gains.kp",
+                opts.gains.kp,
+                f"is unstable for a velocity loop at period {self.period} s "
+                "(kp * period must be < 1; try kp = 20)",
+            )
+        if not (math.isfinite(joint_damping) and joint_damping > 0):
+            raise InputError("joint_damping", joint_damping, "must be > 0 [N m s/rad]")
+        self.joint_damping = float(joint_damping)
+        self._dq_max = np.where(np.isfinite(robot.dq_max), robot.dq_max, np.inf)
+        self._q_lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.inf)
+        self._q_hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.inf)
+
+    def reset(self, q0: Any = None) -> None:
+        super().reset(q0)
+        self._dx_N_cmd = np.zeros(self.r)
+        self._q_cmd = None if q0 is None else self.robot.check_q(q0, "q0").copy()
+
+    def _self_motion(self, f_N: np.ndarray) -> np.ndarray:
+        """Advance ``x_N'_cmd`` by one period under ``f_N`` (exact for scalar gains)."""
+        sm = self.selfmotion
+        dt = self.period
+        force = f_N - sm.K @ sm.x_N if sm.has_spring else f_N
+        if sm.first_order:
+            v = sm.D_inv @ force
+        else:
+            assert sm.M_inv is not None
+            A = sm.M_inv @ sm.D  # x'' = M^-1 f - A x'
+            v_inf = np.linalg.solve(sm.D, force)
+            if self.r == 1:
+                a = float(A[0, 0])
+                v = v_inf + (self._dx_N_cmd - v_inf) * math.exp(-a * dt)
+            else:
+                v = self._dx_N_cmd + dt * (sm.M_inv @ force - A @ self._dx_N_cmd)
+        sm.x_N += v * dt
+        self._dx_N_cmd = v
+        return v
+
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+        q, dq, valid = self._check_state(q, dq)
+        if not valid or not math.isfinite(float(q.sum())):
+            return self._hold(q)
+        self._q_valid = q
+        if self._q_cmd is None:
+            self._q_cmd = q.copy()
+        dt = self.period
+        pose_d, vel_d, _ = self._next_reference()
+        T, J, _ = self._kinematics(q, None)
+        rows = self.rows
+        err = self._task_error(pose_d, T)
+        psi, orient = self._arm_angle(q)
+        ns = self.nullspace
+        ns.update(J, dt, orient)
+        N = ns.N
+        tau_v, distances, forces = self._repulsion(t, q, obstacles)
+        f_N = N @ tau_v
+        self.emergency.update(float(distances.min()) if distances.size else math.inf, dt)
+        v_task = vel_d[rows] + self.emergency.gain * self.kp * err[rows]
+        dx_N = self._self_motion(f_N)
+        dq_cmd = ns.pinv @ v_task + N.T @ dx_N
+        if self.emergency.active and self.options.emergency.joint_space_repulsion:
+            dq_cmd = dq_cmd + tau_v / self.joint_damping
+        saturated = False
+        excess = float(np.max(np.abs(dq_cmd) / self._dq_max))
+        if self.options.saturate and excess > 1.0:
+            dq_cmd = dq_cmd / excess  # scale uniformly: keeps the direction of motion
+            saturated = True
+        q_cmd = np.clip(self._q_cmd + dq_cmd * dt, self._q_lo, self._q_hi)
+        self._q_cmd = q_cmd
+        info = self._info(pose_d, T, err, distances, forces, f_N, N @ dq, psi, saturated)
+        return Command(tau=None, dq_cmd=dq_cmd, q_cmd=q_cmd.copy(), info=info)
+
+    def _hold(self, q: np.ndarray) -> Command:
+        """Invalid state: zero velocity, hold the last position command."""
+        q_hold = (
+            self._q_cmd
+            if self._q_cmd is not None
+            else self._q_valid
+            if self._q_valid is not None
+            else np.zeros(self.n)
+        )
+        return Command(
+            tau=None, dq_cmd=np.zeros(self.n), q_cmd=q_hold.copy(), info=self._invalid_info()
+        )
