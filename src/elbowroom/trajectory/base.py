@@ -12,6 +12,7 @@ and acceleration.
 from __future__ import annotations
 
 import bisect
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -84,7 +85,7 @@ class Trajectory(ABC):
     def at(self, t: float) -> Sample:
         """One sample: ``(dim,)`` arrays (a ``(4, 4)`` pose for Cartesian trajectories)."""
         t = float(t)
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise InputError("t", t, "expected a finite time [s]")
         T = self.duration
         if 0.0 <= t <= T:

@@ -1,0 +1,110 @@
+"""One controller step, timed, with its split: Pinocchio, distances, linear algebra, glue.
+
+Prints JSON. For each case: the step's median and p99 [us] over many periods
+on a moving state, and the medians of its parts measured alone on the same
+inputs in the same process (Pinocchio: the kinematics and RNEA calls;
+distances: the obstacle query; linear algebra: the SVD of the task Jacobian;
+glue: the rest). Run: ``python benchmarks/bench_controller.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+import elbowroom as er
+from elbowroom.control.osc import InverseDynamicsController
+from elbowroom.geometry.shapes import Sphere
+from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def med(fn: Callable[[], object], number: int = 2000, repeat: int = 7) -> float:
+    fn()
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out.append((time.perf_counter() - t0) / number * 1e6)
+    return statistics.median(out)
+
+
+def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
+    robot = er.load_robot(name)
+    start = robot.fk(q0)
+    end = start.copy()
+    end[:3, 3] += [0.1, -0.08, 0.05]
+    ref = er.plan_line(start, end, steps * 1e-3)
+    ctl = InverseDynamicsController(robot, ref)
+    ctl.reset(q0)
+    # Two spheres drifting near the middle of the arm (one inside d_safe).
+    a, b, _ = robot.capsules_world(q0)
+    mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
+    obs = obstacle_set([
+        Obstacle(Sphere(mid + [0.0, 0.0, 0.11], 0.03), ConstantVelocity([0.0, 0.004, 0.0])),
+        Obstacle(Sphere(mid + [0.0, 0.2, 0.0], 0.03), ConstantVelocity([0.003, 0.0, 0.0])),
+    ])
+    q, dq = q0.copy(), np.zeros(robot.n)
+    times = np.empty(steps)
+    for k in range(steps):
+        t0 = time.perf_counter()
+        cmd = ctl.step(k * 1e-3, q, dq, obs)
+        times[k] = time.perf_counter() - t0
+        # A plausible moving state: integrate the commanded acceleration (model = plant).
+        ddq = robot.forward_dynamics(q, dq, cmd.tau, friction=False)
+        dq = dq + ddq * 1e-3
+        q = q + dq * 1e-3
+    times = times[200:] * 1e6
+    model, data = robot.model, robot.model.createData()
+    zero = np.zeros(robot.n)
+    ee = robot._ee
+
+    def pinocchio_calls() -> None:
+        pin.computeJointJacobians(model, data, q)
+        pin.forwardKinematics(model, data, q, dq, zero)
+        pin.updateFramePlacement(model, data, ee)
+        pin.getFrameJacobian(model, data, ee, LWA)
+        pin.getFrameClassicalAcceleration(model, data, ee, LWA)
+        pin.rnea(model, data, q, dq, zero)
+
+    J = robot.jacobian(q)
+    t = steps * 1e-3
+    parts = {
+        "pinocchio_us": med(pinocchio_calls),
+        "distances_us": med(lambda: ctl.geometry.query(q, obs, t)),
+        "linear_algebra_us": med(lambda: ctl.nullspace.update(J, 1e-3)),
+        "reference_us": med(lambda: ctl.override.reference()),
+    }
+    total = float(np.median(times))
+    parts["glue_us"] = total - sum(parts.values())
+    return {
+        "robot": name,
+        "capsules": len(robot.capsules),
+        "obstacles": "2 moving spheres",
+        "step_median_us": round(total, 1),
+        "step_p99_us": round(float(np.percentile(times, 99)), 1),
+        "share_of_1ms": round(total / 1000, 3),
+        **{k: round(v, 1) for k, v in parts.items()},
+        "min_distance_m": round(float(cmd.info.distances.min()), 4),
+    }
+
+
+def main() -> None:
+    cases = {
+        "seed7": np.radians([10, 40, -20, 70, 15, 30, 0]),
+        "panda": np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8]),
+    }
+    names = sys.argv[1:] or list(cases)
+    print(json.dumps([case(n, cases[n]) for n in names], indent=2))
+
+
+if __name__ == "__main__":
+    main()
