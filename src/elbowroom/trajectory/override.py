@@ -114,6 +114,8 @@ class SpeedOverride:
         s = self.trajectory.at(self.tau)
         if self.tau >= self.trajectory.duration:
             return Sample(s.pos, np.zeros_like(s.vel), np.zeros_like(s.acc))
+        if self.sigma == 1.0 and self.sigma_dot == 0.0:  # at the planned speed
+            return s
         return Sample(s.pos, s.vel * self.sigma, s.acc * self.sigma**2 + s.vel * self.sigma_dot)
 
 
