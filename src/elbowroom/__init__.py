@@ -1,5 +1,14 @@
 """elbowroom: dynamic obstacle avoidance and trajectory planning for redundant robot arms."""
 
+from elbowroom.camera import Camera
+from elbowroom.control import (
+    Avoidance,
+    ControlOptions,
+    Emergency,
+    TaskGains,
+    make_controller,
+    repulsive_force,
+)
 from elbowroom.errors import (
     ElbowroomError,
     InputError,
@@ -8,6 +17,9 @@ from elbowroom.errors import (
     UnknownNameError,
     UnreachableError,
 )
+from elbowroom.geometry import Box, Capsule, PointCloud, Proximity, Shape, Sphere, distance
+from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet, Static, Waypoints
+from elbowroom.proximity import ArmGeometry, ObstacleProximity
 from elbowroom.robot import (
     DHJoint,
     IKSolution,
@@ -30,25 +42,47 @@ from elbowroom.trajectory import (
 __version__ = "0.1.0.dev0"
 
 __all__ = [
+    "ArmGeometry",
+    "Avoidance",
+    "Box",
+    "Camera",
+    "Capsule",
+    "Circle",
+    "ConstantVelocity",
+    "ControlOptions",
     "DHJoint",
     "ElbowroomError",
+    "Emergency",
     "IKSolution",
     "InputError",
     "JointLimits",
     "LinkCapsule",
     "MissingExtraError",
     "ModelError",
+    "Obstacle",
+    "ObstacleProximity",
+    "ObstacleSet",
+    "PointCloud",
+    "Proximity",
     "Robot",
+    "Shape",
     "SpeedOverride",
+    "Sphere",
+    "Static",
+    "TaskGains",
     "Trajectory",
     "UnknownNameError",
     "UnreachableError",
+    "Waypoints",
     "__version__",
     "check_limits",
+    "distance",
     "load_robot",
+    "make_controller",
     "plan_arc",
     "plan_joint",
     "plan_line",
     "plan_path",
+    "repulsive_force",
     "retime",
 ]

@@ -9,13 +9,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pinocchio as pin
 
 from elbowroom.errors import InputError, UnknownNameError
 from elbowroom.robot.parts import LinkCapsule, RobotParts
+
+if TYPE_CHECKING:
+    from elbowroom.geometry.shapes import Shape
+    from elbowroom.obstacles import Obstacle, ObstacleSet
+    from elbowroom.proximity import ObstacleProximity
 
 Task = Literal["pose", "position"]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -272,6 +277,27 @@ class Robot:
             a[i] = M.act(c.a)
             b[i] = M.act(c.b)
         return a, b, np.array([c.radius for c in self.capsules])
+
+    def proximity(
+        self,
+        q: Any,
+        obstacles: ObstacleSet | Sequence[Obstacle | Shape],
+        t: float = 0.0,
+    ) -> tuple[ObstacleProximity, ...]:
+        """The arm's closest approach to each obstacle at ``q`` and time ``t`` [s] (SPEC §4).
+
+        ``obstacles``: :class:`~elbowroom.obstacles.Obstacle` s or bare shapes
+        (static), or an :class:`~elbowroom.obstacles.ObstacleSet` built once
+        (faster). Returns one :class:`~elbowroom.proximity.ObstacleProximity`
+        per obstacle: signed ``distance`` [m] over all link capsules,
+        ``point_arm`` and ``point_obstacle`` (3,) [m], ``normal_obstacle_to_arm``
+        (3,), the ``link`` and ``capsule`` index, and the obstacle's velocity.
+        An empty point cloud gives ``distance = inf``. See
+        :class:`~elbowroom.proximity.ArmGeometry` for batched arrays and pair tables.
+        """
+        from elbowroom.proximity import arm_geometry
+
+        return arm_geometry(self).proximity(q, obstacles, t)
 
     # ----------------------------------------------------------------- arm angle
     def srs_points(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,172 @@
+"""Batched kernels: k capsules (the arm) against m obstacles of one kind.
+
+The arm-vs-spheres query is the controller's hot path (SPEC §4: one query per
+1 ms period). Every numpy call costs about a microsecond here whatever its
+size, so :func:`capsules_vs_spheres` is a short, fixed sequence of
+whole-array operations with no Python loop over pairs, and only the winning
+capsule of each sphere gets its witness points.
+
+The ``*_table`` kernels give every (capsule, obstacle) pair: ``distance``
+(k, m) [m], the point on the capsule, the point on the obstacle and the unit
+normal from the obstacle toward the capsule, each (k, m, 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from elbowroom.geometry.closest import perpendicular, segment_box, vecdot
+from elbowroom.geometry.cloud import DEFAULT_SPACING, segments_to_cloud
+from elbowroom.geometry.distance import capsules_distance, core_normal
+from elbowroom.geometry.shapes import PointCloud
+
+__all__ = [
+    "capsules_vs_boxes_table",
+    "capsules_vs_capsules_table",
+    "capsules_vs_cloud_table",
+    "capsules_vs_spheres",
+    "capsules_vs_spheres_table",
+    "inverse_lengths2",
+]
+
+Table = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def inverse_lengths2(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``1 / |B - A|^2`` per segment (k,), 0 for zero-length segments (constant under rigid motion)."""
+    AB = np.asarray(B, dtype=float) - np.asarray(A, dtype=float)
+    L2 = np.einsum("ki,ki->k", AB, AB)
+    return np.divide(1.0, L2, out=np.zeros_like(L2), where=L2 > 1e-24)
+
+
+def capsules_vs_spheres(
+    A: np.ndarray,
+    B: np.ndarray,
+    radius: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    inv_len2: np.ndarray | None = None,
+    radius_sum: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For each sphere, the nearest of ``k`` capsules.
+
+    Capsule ``c``: segment ``A[c] -> B[c]`` (k, 3) [m], radius ``radius[c]`` (k,);
+    sphere ``j``: ``centers[j]`` (m, 3) [m], ``radii[j]`` (m,). Per pair, with
+    ``s = clamp((C - A).(B - A) / |B - A|^2, 0, 1)`` and foot ``F = A + s (B - A)``:
+    ``d = |C - F| - r_c - R_j`` (exact, negative when overlapping).
+
+    Args:
+        inv_len2: ``1 / |B - A|^2`` (k,) if known (constant for link capsules;
+            see :func:`inverse_lengths2`).
+        radius_sum: ``radius[:, None] + radii`` (k, m) if known (constant for a
+            given arm and obstacle set).
+
+    Returns:
+        ``distance`` (m,) [m]; point on the capsule (m, 3) [m]; point on the
+        sphere (m, 3) [m]; unit normal from the sphere toward the capsule (m, 3);
+        index of the nearest capsule (m,). A centre exactly on a capsule's axis
+        gets a normal orthogonal to that axis.
+    """
+    if inv_len2 is None:
+        inv_len2 = inverse_lengths2(A, B)
+    if radius_sum is None:
+        radius_sum = radius[:, None] + radii
+    m = centers.shape[0]
+    AB = B - A
+    G = centers - A[:, None, :]  # (k, m, 3): capsule start -> centre
+    s = vecdot(G, (AB * inv_len2[:, None])[:, None, :])  # (k, m)
+    s.clip(0.0, 1.0, out=s)
+    G -= s[:, :, None] * AB[:, None, :]  # now: closest axis point -> centre
+    dc = np.sqrt(vecdot(G, G))
+    sd = dc - radius_sum
+    i = sd.argmin(axis=0)
+    flat = i * m + _arange(m)
+    Dm = G.reshape(-1, 3).take(flat, axis=0)
+    dm = dc.take(flat)
+    if dm.min() > 1e-12:
+        normal = Dm / -dm[:, None]  # sphere -> capsule
+    else:  # a centre exactly on a capsule's axis: any direction orthogonal to it
+        ok = dm > 1e-12
+        normal = np.where(ok[:, None], Dm / -np.where(ok, dm, 1.0)[:, None], perpendicular(AB[i]))
+    point_capsule = centers - Dm
+    point_capsule -= radius.take(i)[:, None] * normal
+    point_sphere = centers + radii[:, None] * normal
+    return sd.take(flat), point_capsule, point_sphere, normal, i
+
+
+_ARANGE: dict[int, np.ndarray] = {}
+
+
+def _arange(m: int) -> np.ndarray:
+    a = _ARANGE.get(m)
+    if a is None:
+        a = np.arange(m)
+        a.flags.writeable = False
+        if len(_ARANGE) < 64:
+            _ARANGE[m] = a
+    return a
+
+
+def capsules_vs_spheres_table(
+    A: np.ndarray, B: np.ndarray, radius: np.ndarray, centers: np.ndarray, radii: np.ndarray
+) -> Table:
+    """Every capsule (k) against every sphere (m, centres (m, 3), radii (m,))."""
+    C = centers[None]
+    d, p_obs, p_arm, n = capsules_distance(
+        C, C, radii[None], A[:, None], B[:, None], radius[:, None]
+    )
+    return d, p_arm, p_obs, -n
+
+
+def capsules_vs_capsules_table(
+    A: np.ndarray, B: np.ndarray, radius: np.ndarray, a2: np.ndarray, b2: np.ndarray, r2: np.ndarray
+) -> Table:
+    """Every capsule (k) against every other capsule (m: ends ``a2``, ``b2`` (m, 3), radii (m,))."""
+    return capsules_distance(A[:, None], B[:, None], radius[:, None], a2[None], b2[None], r2[None])
+
+
+def capsules_vs_boxes_table(
+    A: np.ndarray,
+    B: np.ndarray,
+    radius: np.ndarray,
+    centers: np.ndarray,
+    rotations: np.ndarray,
+    half_extents: np.ndarray,
+) -> Table:
+    """Every capsule (k) against every box (m: centres (m, 3), rotations (m, 3, 3), half extents (m, 3)).
+
+    Exact: :func:`~elbowroom.geometry.closest.segment_box` in each box's frame, minus the radius.
+    """
+    k, mb = A.shape[0], centers.shape[0]
+    la = np.einsum("kmj,mjl->kml", A[:, None, :] - centers[None], rotations).reshape(-1, 3)
+    lb = np.einsum("kmj,mjl->kml", B[:, None, :] - centers[None], rotations).reshape(-1, 3)
+    h = np.broadcast_to(half_extents[None], (k, mb, 3)).reshape(-1, 3)
+    d, ps, pb, n = segment_box(la, lb, h)
+    nw = np.einsum("mlj,kmj->kml", rotations, n.reshape(k, mb, 3))
+    psw = np.einsum("mlj,kmj->kml", rotations, ps.reshape(k, mb, 3)) + centers[None]
+    pbw = np.einsum("mlj,kmj->kml", rotations, pb.reshape(k, mb, 3)) + centers[None]
+    return d.reshape(k, mb) - radius[:, None], psw - radius[:, None, None] * nw, pbw, nw
+
+
+def capsules_vs_cloud_table(
+    A: np.ndarray,
+    B: np.ndarray,
+    radius: np.ndarray,
+    cloud: PointCloud,
+    offset: np.ndarray | None = None,
+    spacing: float = DEFAULT_SPACING,
+) -> Table:
+    """Every capsule (k) against one point cloud moved by ``offset`` (3,) [m]: arrays (k,) and (k, 3).
+
+    The cloud is not moved: the capsules are shifted by ``-offset`` instead, so
+    its k-d tree stays valid. An empty cloud gives ``inf`` and NaN rows.
+    """
+    k = A.shape[0]
+    if len(cloud) == 0:
+        nan = np.full((k, 3), np.nan)
+        return np.full(k, np.inf), nan, nan.copy(), nan.copy()
+    o = np.zeros(3) if offset is None else offset
+    dc, idx, foot = segments_to_cloud(A - o, B - o, cloud, spacing)
+    P = cloud.points[idx]
+    n, _ = core_normal(foot, P, B - A, np.zeros((k, 3)))
+    return dc - radius, foot - radius[:, None] * n + o, P + o, n
