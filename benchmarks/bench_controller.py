@@ -48,10 +48,16 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
     # Two spheres drifting near the middle of the arm (one inside d_safe).
     a, b, _ = robot.capsules_world(q0)
     mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
-    obs = obstacle_set([
-        Obstacle(Sphere(mid + [0.0, 0.0, 0.11], 0.03), ConstantVelocity([0.0, 0.004, 0.0])),
-        Obstacle(Sphere(mid + [0.0, 0.2, 0.0], 0.03), ConstantVelocity([0.003, 0.0, 0.0])),
-    ])
+    obs = obstacle_set(
+        [
+            Obstacle(
+                Sphere(mid + np.array([0.0, 0.0, 0.11]), 0.03), ConstantVelocity([0.0, 0.004, 0.0])
+            ),
+            Obstacle(
+                Sphere(mid + np.array([0.0, 0.2, 0.0]), 0.03), ConstantVelocity([0.003, 0.0, 0.0])
+            ),
+        ]
+    )
     q, dq = q0.copy(), np.zeros(robot.n)
     times = np.empty(steps)
     for k in range(steps):
