@@ -169,3 +169,15 @@ def test_toml_builtin_form(tmp_path: Path) -> None:
     path = tmp_path / "b.toml"
     path.write_text('[robot]\nbuiltin = "seed5"\n')
     assert er.load_robot(path).n == 5
+
+
+def test_row_without_inertial_parameters_is_a_massless_link() -> None:
+    robot = er.Robot.from_dh([{"d": 0.1, "a": 0.0, "alpha": 0.0}])
+    np.testing.assert_array_equal(robot.mass_matrix([0.3]), [[0.0]])
+
+
+def test_builtin_table_with_a_dh_key_is_refused() -> None:
+    from elbowroom.robot.loader import robot_from_table
+
+    with pytest.raises(er.ModelError, match=r"robot\.joints"):
+        robot_from_table({"builtin": "seed7", "joints": 3})

@@ -7,6 +7,7 @@ stderr and the command exits with status 2.
 from __future__ import annotations
 
 import sys
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -133,6 +134,55 @@ def _show_robot(console: Console, robot: Robot) -> None:
     )
     if robot.source:
         console.print(f"parameters from: {robot.source}")
+
+
+@app.command()
+def validate(
+    scenario: str = typer.Argument(..., help="A built-in scenario name or a .toml file."),
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set", help="Override a key before validation: key.path=value (repeatable)."
+        ),
+    ] = None,
+) -> None:
+    """Check a scenario file: keys, values, and that every variant can be built and started."""
+    from elbowroom.scenario import load_scenario
+    from elbowroom.sim.setup import build_runs
+
+    sc = load_scenario(scenario, set_ or [], check=False)
+    console = Console() if sys.stdout.isatty() else Console(width=140)
+    for name, setup in build_runs(sc):
+        clearance = (
+            min(p.distance for p in setup.robot.proximity(setup.q0, setup.obstacles, 0.0))
+            if setup.obstacles
+            else float("inf")
+        )
+        gap = f"{clearance * 1e3:.1f} mm" if np.isfinite(clearance) else "no obstacles"
+        label = f"{sc.name} [{name}]" if sc.variants else sc.name
+        console.print(
+            f"{label}: ok: {setup.robot.name}, {len(setup.obstacles)} obstacle(s), "
+            f"reference {setup.reference.duration:.3g} s, run {setup.loop.duration:.3g} s on "
+            f"{setup.plant}, controller {setup.controller!r}, initial clearance {gap}",
+            markup=False,
+            highlight=False,
+        )
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios, one line each."""
+    from rich.table import Table
+
+    from elbowroom.scenario import builtin_scenarios
+
+    console = Console() if sys.stdout.isatty() else Console(width=140)
+    table = Table(title="built-in scenarios")
+    table.add_column("name", no_wrap=True)
+    table.add_column("description", overflow="fold")
+    for name, summary in builtin_scenarios().items():
+        table.add_row(name, summary)
+    console.print(table)
 
 
 def main() -> None:

@@ -193,10 +193,31 @@ def capsules_to_cloud_min(
     reach = np.minimum(U0, G + radius)
     hopeful = np.flatnonzero((reach >= 0.0)[smp.seg])
     U, hit = _refine(smp, pts, tree, np.maximum(reach, 0.0), hopeful)
-    G = min(G, float((U[hit] - radius[hit]).min()))
+    if hit.any():
+        G = min(G, float((U[hit] - radius[hit]).min()))
     reach = np.minimum(U, G + radius)
-    alive = np.flatnonzero((hit & (reach >= 0.0))[smp.seg])
+    # Every capsule that can still win keeps its candidates: a sample query that
+    # found no point within the segment's bound only proves the point is farther
+    # than the bound from that sample, not from the segment (so no "hit" filter).
+    alive = np.flatnonzero((reach >= 0.0)[smp.seg])
     cand, cseg, foot, dist = _candidates(smp, pts, tree, reach, alive)
+    if cand.size == 0:  # cannot happen for exact bounds; stay safe on rounding
+        return segments_to_cloud_fallback(A, B, radius, cloud)
     sd = dist - radius[cseg]
     j = int(np.argmin(sd))
     return float(sd[j]), int(cseg[j]), int(cand[j]), foot[j].copy()
+
+
+def segments_to_cloud_fallback(A: np.ndarray, B: np.ndarray, radius: np.ndarray,
+                               cloud: PointCloud) -> tuple[float, int, int, np.ndarray]:
+    """Exact brute force over every point (the slow path, for degenerate bound cases)."""
+    pts = cloud.points
+    best = (math.inf, -1, -1, np.full(3, np.nan))
+    for c in range(A.shape[0]):
+        _, f = point_segment(pts, np.broadcast_to(A[c], pts.shape), np.broadcast_to(B[c], pts.shape))
+        e = pts - f
+        d = np.sqrt(dot(e, e)) - radius[c]
+        i = int(np.argmin(d))
+        if d[i] < best[0]:
+            best = (float(d[i]), c, i, f[i].copy())
+    return best

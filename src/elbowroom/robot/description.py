@@ -166,7 +166,7 @@ class DHJoint(_Strict):
     tau_max: float = Field(default=math.inf, gt=0)
     mass: float = 0.0
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    inertia: Any = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    inertia: Any = Field(default=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), validate_default=True)
     viscous: float = Field(default=0.0, ge=0)
     coulomb: float = Field(default=0.0, ge=0)
     armature: float = Field(default=0.0, ge=0)
@@ -186,7 +186,7 @@ class DHJoint(_Strict):
             raise ValueError("must be >= 0 [kg]")
         return v
 
-    @field_validator("inertia")
+    @field_validator("inertia", mode="after")
     @classmethod
     def _inertia(cls, v: Any, info: ValidationInfo) -> np.ndarray:
         try:

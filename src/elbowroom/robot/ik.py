@@ -151,9 +151,9 @@ def solve_ik(
         from elbowroom.robot.armangle import require_srs
 
         require_srs(robot)
-    mid = np.where(
-        np.isfinite(robot.q_min) & np.isfinite(robot.q_max), 0.5 * (robot.q_min + robot.q_max), 0.0
-    )
+    bounded = np.isfinite(robot.q_min) & np.isfinite(robot.q_max)
+    mid = np.zeros(robot.n)
+    mid[bounded] = 0.5 * (robot.q_min[bounded] + robot.q_max[bounded])
     start = mid if ref is None else ref
     rng = np.random.default_rng(seed)
     best = (start, math.inf, 0)

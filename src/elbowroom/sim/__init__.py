@@ -1,0 +1,55 @@
+"""Simulation: plants (MuJoCo, ideal), the fixed-rate loop and its log, metrics, scenario runs.
+
+- :mod:`~elbowroom.sim.plant`: the plant interface, realism options (:class:`Friction`,
+  :class:`Payload`), :func:`make_plant`;
+- :mod:`~elbowroom.sim.ideal` / :mod:`~elbowroom.sim.mjplant`: the two plants;
+  :mod:`~elbowroom.sim.mjscene`: obstacles as MuJoCo mocap bodies;
+- :mod:`~elbowroom.sim.loop`: :func:`simulate` (noise, delay, camera), :mod:`~elbowroom.sim.log`: :class:`SimLog`;
+- :mod:`~elbowroom.sim.metrics`: :func:`compute_metrics` (SPEC §8), :mod:`~elbowroom.sim.output`: writers;
+- :mod:`~elbowroom.sim.setup`: scenario -> :class:`Setup`; :mod:`~elbowroom.sim.run`: :func:`run_scenario`.
+"""
+
+from elbowroom.sim.ideal import IdealPlant
+from elbowroom.sim.log import SimLog
+from elbowroom.sim.loop import LoopOptions, simulate
+from elbowroom.sim.metrics import compute_metrics
+from elbowroom.sim.mjplant import MujocoPlant
+from elbowroom.sim.output import write_csv, write_metrics, write_npz
+from elbowroom.sim.plant import (
+    PLANTS,
+    Contact,
+    Friction,
+    Payload,
+    Plant,
+    SimulationError,
+    VelocityCommand,
+    make_plant,
+)
+from elbowroom.sim.run import RunResult, VariantRun, new_run_dir, run_scenario
+from elbowroom.sim.setup import Setup, build_setup
+
+__all__ = [
+    "PLANTS",
+    "Contact",
+    "Friction",
+    "IdealPlant",
+    "LoopOptions",
+    "MujocoPlant",
+    "Payload",
+    "Plant",
+    "RunResult",
+    "Setup",
+    "SimLog",
+    "SimulationError",
+    "VariantRun",
+    "VelocityCommand",
+    "build_setup",
+    "compute_metrics",
+    "make_plant",
+    "new_run_dir",
+    "run_scenario",
+    "simulate",
+    "write_csv",
+    "write_metrics",
+    "write_npz",
+]

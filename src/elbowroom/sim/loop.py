@@ -1,0 +1,319 @@
+"""The fixed-rate control loop: controller and plant at the control period, every step logged.
+
+Per period ``k`` (``t = k T``, ``T = controller.period``):
+
+1. the obstacles move to where they are at ``t`` (mocap bodies in MuJoCo);
+2. the plant's true state ``(q, dq)`` is read; the controller gets it with
+   measurement noise ``N(0, noise_q^2)``, ``N(0, noise_dq^2)`` (seeded) if configured;
+3. the controller gets the obstacles as they are, or, with a camera, only the
+   newest point cloud the camera has delivered by ``t`` (the arm's own capsules
+   hide what is behind them and give no points when ``self_filter``);
+4. ``controller.step(t, q_meas, dq_meas, obstacles)`` is timed;
+5. the command goes to the plant ``delay`` periods later (zero-order hold over
+   the period, ``substeps`` plant steps); before the first command arrives the
+   plant holds the start: gravity torque at ``q0`` (torque mode) or
+   ``q_cmd = q0, dq_cmd = 0`` (velocity mode);
+6. the row is logged (:class:`~elbowroom.sim.log.SimLog`).
+
+The loop stops after ``round(duration / T)`` periods. An exception in the
+controller or the plant (or Ctrl-C) ends the run early but never loses it: the
+rows logged so far are kept, :attr:`SimLog.error` says what happened.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from elbowroom.errors import InputError
+from elbowroom.sim.log import STATUS_CODES, SimLog
+from elbowroom.sim.plant import Plant, VelocityCommand
+
+if TYPE_CHECKING:
+    from elbowroom.camera import Camera
+    from elbowroom.control.base import Controller
+    from elbowroom.obstacles import Obstacle
+
+__all__ = ["LoopOptions", "simulate"]
+
+#: Runs at least this long [s] show a progress bar (when ``progress`` is None and stderr is a terminal).
+PROGRESS_MIN_DURATION = 3.0
+
+
+@dataclass(frozen=True)
+class LoopOptions:
+    """How the loop runs.
+
+    Attributes:
+        duration: simulated time [s].
+        noise_q: standard deviation of the joint position noise [rad].
+        noise_dq: standard deviation of the joint velocity noise [rad/s].
+        delay: actuation delay in control periods (0: the command acts in its own period).
+        seed: seed of the measurement noise.
+        camera: the controller sees the obstacles only through this camera.
+        self_filter: the arm's capsules hide obstacles from the camera and give no points.
+        progress: show a progress bar; ``None``: when stderr is a terminal and the
+            run is at least :data:`PROGRESS_MIN_DURATION` long.
+    """
+
+    duration: float
+    noise_q: float = 0.0
+    noise_dq: float = 0.0
+    delay: int = 0
+    seed: int = 0
+    camera: Camera | None = None
+    self_filter: bool = True
+    progress: bool | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise InputError("sim.duration", self.duration, "must be > 0 [s]")
+        for name in ("noise_q", "noise_dq"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"sim.noise.{name}", v, "must be >= 0")
+        if isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0:
+            raise InputError("sim.delay", self.delay, "expected an integer >= 0 [periods]")
+
+
+class _CameraFeed:
+    """Renders each camera frame once, at its capture time, with the arm where it was then."""
+
+    def __init__(
+        self, camera: Camera, obstacles: Sequence[Obstacle], robot: Any, self_filter: bool
+    ) -> None:
+        from elbowroom.obstacles import ObstacleSet
+        from elbowroom.proximity import ArmGeometry
+
+        self.camera = camera
+        self.obstacles = list(obstacles)
+        self.geo = ArmGeometry(robot) if self_filter else None
+        self.frames: dict[int, Any] = {}
+        self.next_k = 0
+        self.current: tuple[int, ObstacleSet] | None = None
+        self._ObstacleSet = ObstacleSet
+
+    def _occluders(self, q: np.ndarray) -> list[Any]:
+        if self.geo is None:
+            return []
+        from elbowroom.geometry.shapes import Capsule
+
+        A, B, R = self.geo.capsules_world(q)
+        return [Capsule(a, b, float(r)) for a, b, r in zip(A, B, R, strict=True)]
+
+    def seen(self, t: float, q: np.ndarray) -> Any:
+        """The obstacle set the controller sees at ``t`` (one point-cloud obstacle)."""
+        cam = self.camera
+        occ: list[Any] | None = None
+        while cam.stamp(self.next_k) <= t + 1e-12:
+            k = self.next_k
+            if not cam.dropped(k):
+                occ = self._occluders(q) if occ is None else occ
+                self.frames[k] = cam.frame(k, self.obstacles, occ)
+            self.next_k += 1
+        k_seen = cam.latest_index(t)
+        if k_seen is None or k_seen not in self.frames:
+            if self.current is None or self.current[0] != -1:
+                self.current = (-1, self._ObstacleSet([_nothing_seen()]))
+            return self.current[1]
+        if self.current is None or self.current[0] != k_seen:
+            self.current = (k_seen, self._ObstacleSet([self.frames[k_seen].as_obstacle()]))
+            for old in [j for j in self.frames if j < k_seen]:
+                del self.frames[old]
+        return self.current[1]
+
+
+def _nothing_seen() -> Obstacle:
+    """An empty point cloud: what the controller sees before the camera's first frame."""
+    from elbowroom.geometry.shapes import PointCloud
+    from elbowroom.obstacles import Obstacle
+
+    return Obstacle(PointCloud(np.zeros((0, 3))), name="camera: nothing seen yet")
+
+
+def _hold_command(controller: Controller, q0: np.ndarray) -> np.ndarray | VelocityCommand:
+    if controller.mode == "velocity":
+        return VelocityCommand(q0.copy(), np.zeros_like(q0))
+    return controller.robot.gravity(q0)
+
+
+def _progress(options: LoopOptions) -> Any:
+    show = options.progress
+    if show is None:
+        show = sys.stderr.isatty() and options.duration >= PROGRESS_MIN_DURATION
+    if not show:
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn("simulating"),
+        BarColumn(),
+        TextColumn("{task.completed:.2f} / {task.total:.2f} s"),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+
+
+def simulate(
+    controller: Controller,
+    plant: Plant,
+    options: LoopOptions,
+    q0: Any,
+    dq0: Any = None,
+    *,
+    reference_duration: float = math.nan,
+) -> SimLog:
+    """Run ``controller`` on ``plant`` from ``(q0, dq0)`` for ``options.duration`` (module docstring).
+
+    The plant's obstacles are the true ones (moved, collided with, and measured
+    in the log's ``d``); the controller gets them directly, or through
+    ``options.camera``. Returns the finalized :class:`~elbowroom.sim.log.SimLog`;
+    if the run stops early its ``error`` is set and its arrays hold the rows done.
+    """
+    from elbowroom.obstacles import ObstacleSet
+
+    robot = controller.robot
+    q0 = robot.check_q(q0, "q0")
+    period = float(controller.period)
+    if not (math.isfinite(period) and period > 0):
+        raise InputError("control.period", period, "must be > 0 [s]")
+    steps = max(1, round(options.duration / period))
+    obstacles = plant.obstacles
+    noisy = options.noise_q > 0 or options.noise_dq > 0
+    log = SimLog.allocate(
+        steps, robot.n, period, k=len(obstacles), mode=controller.mode, noise=noisy
+    )
+    log.plant = plant.name
+    log.controller = type(controller).__name__
+    log.obstacle_names = tuple(o.name or f"obstacle{j}" for j, o in enumerate(obstacles))
+    log.reference_duration = float(reference_duration)
+    rng = np.random.default_rng(options.seed)
+    feed = (
+        _CameraFeed(options.camera, obstacles, robot, options.self_filter)
+        if options.camera is not None
+        else None
+    )
+    truth = ObstacleSet(obstacles)
+    pending: deque[np.ndarray | VelocityCommand] = deque()
+    hold = _hold_command(controller, q0)
+    bar = _progress(options)
+    task = bar.add_task("sim", total=steps * period) if bar is not None else None
+    done = 0
+    wall0 = time.perf_counter()
+    perf = time.perf_counter
+    try:
+        if bar is not None:
+            bar.start()
+        plant.reset(q0, dq0)
+        controller.reset(q0)
+        for k in range(steps):
+            t = k * period
+            plant.move_obstacles(t)
+            q, dq = plant.state()
+            qm, dqm = q, dq
+            if noisy:
+                qm = q + rng.normal(0.0, options.noise_q, robot.n) if options.noise_q else q
+                dqm = dq + rng.normal(0.0, options.noise_dq, robot.n) if options.noise_dq else dq
+            seen = truth if feed is None else feed.seen(t, q)
+            c0 = perf()
+            cmd = controller.step(t, qm, dqm, seen)
+            elapsed = perf() - c0
+            info = cmd.info
+            if controller.mode == "velocity":
+                if cmd.dq_cmd is None or cmd.q_cmd is None:
+                    raise InputError(
+                        "command", cmd, "a velocity-mode controller must set dq_cmd and q_cmd"
+                    )
+                u: np.ndarray | VelocityCommand = VelocityCommand(cmd.q_cmd, cmd.dq_cmd)
+            else:
+                if cmd.tau is None:
+                    raise InputError("command", cmd, "a torque-mode controller must set tau")
+                u = cmd.tau
+            if options.delay:
+                pending.append(u)
+                u = pending.popleft() if len(pending) > options.delay else hold
+            applied = plant.step(u, period)
+            # ---- log row k
+            log.q[k] = q
+            log.dq[k] = dq
+            log.tau[k] = applied
+            if log.tau_cmd is not None and cmd.tau is not None:
+                log.tau_cmd[k] = cmd.tau
+            if log.dq_cmd is not None and cmd.dq_cmd is not None and cmd.q_cmd is not None:
+                log.dq_cmd[k] = cmd.dq_cmd
+                log.q_cmd[k] = cmd.q_cmd  # type: ignore[index]
+            if log.q_meas is not None and log.dq_meas is not None:
+                log.q_meas[k] = qm
+                log.dq_meas[k] = dqm
+            log.x_d[k] = info.x_d
+            if k == 0:
+                log = _size_controller_columns(log, info)
+            _put(log.d_seen, k, info.distances, np.inf)
+            _put(log.f_v, k, info.forces, 0.0)
+            _put(log.f_N, k, info.f_N, 0.0)
+            _put(log.dx_N, k, info.dx_N, 0.0)
+            log.emergency[k] = info.emergency
+            log.saturated[k] = info.saturated
+            log.finished[k] = controller.finished
+            log.speed[k] = info.speed
+            log.traj_time[k] = info.tau
+            log.status[k] = STATUS_CODES.get(info.status.value, -1)
+            log.contacts[k] = len(plant.contacts())
+            log.step_time[k] = elapsed
+            done = k + 1
+            if bar is not None and (k % 200 == 0 or done == steps):
+                bar.update(task, completed=done * period)
+    except (Exception, KeyboardInterrupt) as exc:
+        log.error = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        if isinstance(exc, KeyboardInterrupt):
+            log.error = "interrupted (KeyboardInterrupt)"
+    finally:
+        if bar is not None:
+            bar.stop()
+    log.wall_time = time.perf_counter() - wall0
+    log.truncate(done)
+    q_end, dq_end = plant.state()
+    log.q_end, log.dq_end = q_end, dq_end
+    try:
+        log.finalize(robot, obstacles)
+    except Exception as exc:  # keep the raw rows even if the ground truth cannot be computed
+        note = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        log.error = f"{log.error}; " if log.error else ""
+        log.error += f"finalize failed: {note}"
+    return log
+
+
+def _size_controller_columns(log: SimLog, info: Any) -> SimLog:
+    """Reallocate the controller's per-obstacle and self-motion columns to the sizes of the first step."""
+    T = log.t.shape[0]
+    kc = int(np.size(info.distances))
+    r = int(np.size(info.f_N))
+    if log.d_seen.shape[1] != kc:
+        log.d_seen = np.full((T, kc), np.inf)
+        log.f_v = np.zeros((T, kc))
+    if log.f_N.shape[1] != r:
+        log.f_N = np.zeros((T, r))
+        log.dx_N = np.zeros((T, r))
+    return log
+
+
+def _put(column: np.ndarray, k: int, values: Any, fill: float) -> None:
+    """Write ``values`` into row ``k``; a different length is cut or padded with ``fill``."""
+    v = np.asarray(values, dtype=float).ravel()
+    width = column.shape[1]
+    if v.size == width:
+        column[k] = v
+    else:
+        m = min(width, v.size)
+        column[k, :m] = v[:m]
+        column[k, m:] = fill

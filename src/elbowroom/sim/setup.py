@@ -1,0 +1,331 @@
+"""From a validated :class:`~elbowroom.scenario.Scenario` to the objects a run needs.
+
+:func:`build_setup` builds the robot, the initial configuration (given, or by
+inverse kinematics from an end-effector pose and arm angle), the reference
+trajectory, the obstacles, the camera, the controller options and the plant
+and loop options, and refuses a scenario that cannot be run:
+
+- the initial configuration outside the joint limits, or in collision with an obstacle;
+- an initial pose out of reach (``initial.pose``), a trajectory out of reach (``trajectory[i]``);
+- a task without redundancy (``task.space``).
+
+Every error names the scenario key it comes from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from elbowroom.control.config import Avoidance, ControlOptions, Emergency, TaskGains
+from elbowroom.errors import ElbowroomError, InputError, ModelError, UnreachableError
+from elbowroom.sim.loop import LoopOptions
+from elbowroom.sim.plant import Friction, Payload
+
+if TYPE_CHECKING:
+    from elbowroom.camera import Camera
+    from elbowroom.obstacles import Obstacle
+    from elbowroom.robot.model import Robot
+    from elbowroom.scenario import ObstacleSpec, Scenario
+    from elbowroom.trajectory.base import Trajectory
+
+__all__ = ["DURATION_MARGIN", "Setup", "build_runs", "build_setup"]
+
+#: Default simulated time after the reference ends [s] (when ``sim.duration`` is not given).
+DURATION_MARGIN = 1.0
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything one run needs, built from a scenario.
+
+    Attributes:
+        scenario: the (variant's) scenario.
+        name: the run's name (variant name, or the scenario's).
+        robot: the controller's robot model.
+        q0: initial configuration (n,) [rad]; dq0 initial velocity (n,) [rad/s].
+        reference: the end-effector reference trajectory.
+        q_planned_end: configuration at the end of the planned trajectory (n,) [rad].
+        obstacles: the true obstacles.
+        camera: the camera the controller sees through, or None.
+        controller: controller name (for the registry); control: its options.
+        plant: plant name; plant_options: keyword arguments of the plant.
+        loop: the loop options (duration, noise, delay, camera, seed).
+    """
+
+    scenario: Scenario
+    name: str
+    robot: Robot
+    q0: np.ndarray
+    dq0: np.ndarray
+    reference: Trajectory
+    q_planned_end: np.ndarray
+    obstacles: tuple[Obstacle, ...]
+    camera: Camera | None
+    controller: str
+    control: ControlOptions
+    plant: str
+    plant_options: dict[str, Any]
+    loop: LoopOptions
+
+    def make_plant(self, plant: str | None = None) -> Any:
+        """A fresh plant (by default the scenario's) with this setup's options."""
+        from elbowroom.sim.plant import make_plant
+
+        name = plant or self.plant
+        options = dict(self.plant_options)
+        if name != self.plant and self.scenario.sim.integrator is None:
+            options.pop("integrator", None)
+        return make_plant(name, self.robot, self.obstacles, **options)
+
+
+def _reprefix(exc: InputError, old: str, new: str) -> InputError:
+    field = exc.field
+    if field == old or field.startswith(old + ".") or field.startswith(old + "["):
+        field = new + field[len(old) :]
+    return type(exc)(field, exc.value, exc.expected)
+
+
+def _robot(scenario: Scenario) -> Robot:
+    from elbowroom.robot.loader import robot_from_table
+
+    table = dict(scenario.robot)
+    space = scenario.task.space
+    if space is not None:
+        if "task" in table and table["task"] != space:
+            raise InputError("task.space", space, f"conflicts with robot.task = {table['task']!r}")
+        table["task"] = space
+    try:
+        return robot_from_table(table, base_dir=scenario.base_dir)
+    except TypeError as exc:  # an unexpected key reaching a robot factory
+        raise ModelError("robot", table, f"cannot build the robot ({exc})") from None
+
+
+def _initial(scenario: Scenario, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    ini = scenario.initial
+    scale = math.pi / 180.0 if ini.angles == "deg" else 1.0
+    if ini.q is not None:
+        q = np.asarray(ini.q, dtype=float) * scale
+        if q.shape != (robot.n,):
+            raise InputError("initial.q", ini.q, f"expected {robot.n} joint values")
+        if not robot.within_limits(q, tol=1e-9):
+            raise InputError("initial.q", ini.q, "is outside the joint limits")
+    else:
+        assert ini.pose is not None
+        pose = ini.pose.matrix()
+        if ini.angles == "deg":
+            from elbowroom.robot.description import TransformSpec
+
+            rpy = tuple(a * scale for a in ini.pose.rpy)
+            pose = TransformSpec(xyz=ini.pose.xyz, rpy=rpy).matrix()  # type: ignore[arg-type]
+        psi = None if ini.arm_angle is None else ini.arm_angle * scale
+        try:
+            q = robot.ik(pose, arm_angle=psi).q
+        except UnreachableError as exc:
+            raise InputError("initial.pose", ini.pose.model_dump(), f"unreachable: {exc}") from None
+        except ElbowroomError as exc:
+            raise InputError("initial.arm_angle", ini.arm_angle, str(exc)) from None
+    dq = np.zeros(robot.n)
+    if ini.dq is not None:
+        dq = np.asarray(ini.dq, dtype=float) * scale
+        if dq.shape != (robot.n,):
+            raise InputError("initial.dq", ini.dq, f"expected {robot.n} joint velocities")
+    return q, dq
+
+
+def _obstacle(spec: ObstacleSpec, i: int, base_dir: Path | None) -> Obstacle:
+    from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
+    from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, Static, Waypoints
+    from elbowroom.robot.description import TransformSpec
+
+    field = f"obstacles[{i}]"
+    try:
+        shape: Any
+        if spec.shape == "sphere":
+            shape = Sphere(spec.center, spec.radius)
+        elif spec.shape == "capsule":
+            shape = Capsule(spec.a, spec.b, spec.radius)
+        elif spec.shape == "box":
+            R = TransformSpec(rpy=spec.rpy).matrix()[:3, :3]
+            shape = Box(spec.center, spec.half_extents, R)
+        else:
+            shape = PointCloud(_cloud_points(spec.points, spec.file, base_dir, field))
+        m = spec.motion
+        motion: Any = None
+        if m is not None:
+            if m.kind == "static":
+                motion = Static(m.position)
+            elif m.kind == "constant_velocity":
+                motion = ConstantVelocity(m.velocity, m.start, m.t0)
+            elif m.kind == "waypoints":
+                motion = Waypoints(np.asarray(m.times), np.asarray(m.positions))
+            else:
+                motion = Circle(m.center, m.radius, m.period, np.asarray(m.axis), m.phase)
+        return Obstacle(shape, motion, name=spec.name or f"{spec.shape}{i}")
+    except InputError as exc:
+        if exc.field.startswith(field):
+            raise
+        head = exc.field.split(".")[0].split("[")[0]
+        sub = exc.field[len(head) :].lstrip(".")
+        where = "motion" if head in ("static", "constant_velocity", "waypoints", "circle") else ""
+        path = ".".join(p for p in (field, where, sub) if p)
+        raise InputError(path, exc.value, exc.expected) from None
+
+
+def _cloud_points(points: Any, file: str | None, base_dir: Path | None, field: str) -> np.ndarray:
+    if points is not None:
+        return np.asarray(points, dtype=float).reshape(-1, 3)
+    assert file is not None
+    path = Path(file)
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    if not path.is_file():
+        raise InputError(f"{field}.file", file, "file not found")
+    try:
+        arr = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, delimiter=None, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{field}.file", file, f"cannot be read ({exc})") from None
+    arr = np.asarray(arr, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{field}.file", file, f"expected (N, 3) points, got shape {arr.shape}")
+    return arr
+
+
+def _camera(scenario: Scenario) -> Camera | None:
+    s = scenario.sensor
+    if s is None:
+        return None
+    from elbowroom.camera import Camera
+
+    opts = s.model_dump(exclude={"kind", "eye", "target", "up", "self_filter", "seed"})
+    seed = scenario.sim.seed if s.seed is None else s.seed
+    try:
+        return Camera.look_at(s.eye, s.target, s.up, seed=seed, **opts)
+    except InputError as exc:
+        raise _reprefix(exc, "camera", "sensor") from None
+
+
+def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
+    a, e, c = scenario.avoidance, scenario.emergency, scenario.control
+    K = a.K if (a.K is not None or a.f_max is not None) else Avoidance().K
+    try:
+        avoidance = Avoidance(
+            K=K, f_max=a.f_max, d_safe=a.d_safe, d_lim=a.d_lim, M_N=a.M_N, D_N=a.D_N,
+            K_N=a.K_N, k_v=a.k_v, enabled=a.enabled,
+        )  # fmt: skip
+        m = 6 if (scenario.task.space or robot.task) == "pose" else 3
+        r = robot.n - m
+        if r < 1:
+            raise InputError(
+                "task.space",
+                scenario.task.space or robot.task,
+                f"{robot.name} has {robot.n} joints: no redundancy for a {m}-dimensional task",
+            )
+        avoidance.matrices(r)
+        gains = TaskGains(kp=c.gains.kp, kd=c.gains.kd)
+        gains.matrices(m)
+        return ControlOptions(
+            period=c.period,
+            task=scenario.task.space,
+            gains=gains,
+            avoidance=avoidance,
+            emergency=Emergency(**e.model_dump()),
+            damping_threshold=c.damping_threshold,
+            damping_max=c.damping_max,
+            saturate=c.saturate,
+            hold_damping=c.hold_damping,
+        )
+    except InputError as exc:
+        raise _reprefix(exc, "gains", "control.gains") from None
+
+
+def _check_clearance(robot: Robot, q0: np.ndarray, obstacles: tuple[Obstacle, ...]) -> None:
+    if not obstacles:
+        return
+    for p in robot.proximity(q0, obstacles, 0.0):
+        if p.distance <= 0.0:
+            o = obstacles[p.obstacle]
+            raise InputError(
+                "initial",
+                f"d = {p.distance:.4f} m",
+                f"the arm starts in collision with obstacles[{p.obstacle}] ({o.name!r}); "
+                "move the obstacle or the arm",
+            )
+
+
+def build_setup(scenario: Scenario) -> Setup:
+    """Build and check one run of ``scenario`` (its variants are separate scenarios: ``scenario.runs()``)."""
+    from elbowroom.trajectory.entries import plan_entries
+
+    robot = _robot(scenario)
+    q0, dq0 = _initial(scenario, robot)
+    obstacles = tuple(_obstacle(o, i, scenario.base_dir) for i, o in enumerate(scenario.obstacles))
+    _check_clearance(robot, q0, obstacles)
+    control = _control(scenario, robot)
+    reference, q_end = plan_entries(list(scenario.trajectory), robot, q0)
+    camera = _camera(scenario)
+    sim = scenario.sim
+    friction = (
+        None if sim.friction is None else Friction(sim.friction.viscous, sim.friction.coulomb)
+    )
+    if friction is not None:
+        friction.arrays(robot.n)
+    payload = None
+    if sim.payload is not None:
+        payload = Payload(sim.payload.mass, sim.payload.com, sim.payload.inertia)
+    plant_options: dict[str, Any] = dict(
+        integrator=sim.integrator_name,
+        substeps=scenario.substeps,
+        friction=friction,
+        payload=payload,
+        servo_hz=sim.servo_hz,
+        servo_damping=sim.servo_damping,
+    )
+    duration = sim.duration if sim.duration is not None else reference.duration + DURATION_MARGIN
+    noise = sim.noise
+    loop = LoopOptions(
+        duration=duration,
+        noise_q=0.0 if noise is None else noise.q,
+        noise_dq=0.0 if noise is None else noise.dq,
+        delay=sim.delay,
+        seed=sim.seed,
+        camera=camera,
+        self_filter=True if scenario.sensor is None else scenario.sensor.self_filter,
+    )
+    return Setup(
+        scenario=scenario,
+        name=scenario.variant_name or scenario.name or "run",
+        robot=robot,
+        q0=q0,
+        dq0=dq0,
+        reference=reference,
+        q_planned_end=q_end,
+        obstacles=obstacles,
+        camera=camera,
+        controller=scenario.control.controller,
+        control=control,
+        plant=sim.plant,
+        plant_options=plant_options,
+        loop=loop,
+    )
+
+
+def build_runs(scenario: Scenario) -> list[tuple[str, Setup]]:
+    """``(name, setup)`` of every run of ``scenario`` (each variant); errors name the variant."""
+    out = []
+    for name, run in scenario.runs():
+        try:
+            out.append((name, build_setup(run)))
+        except (InputError, ModelError) as exc:
+            if not scenario.variants:
+                raise
+            raise type(exc)(f"variant {name!r}: {exc.field}", exc.value, exc.expected) from None
+        except ElbowroomError as exc:
+            if not scenario.variants:
+                raise
+            raise type(exc)(f"variant {name!r}: {exc}") from None
+    return out

@@ -1,0 +1,141 @@
+"""run_scenario: every variant run, files written after each, failures kept, every built-in runs end to end."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import elbowroom as er
+from elbowroom.control.base import Command, Controller
+from elbowroom.control.config import ControlOptions
+from elbowroom.errors import ElbowroomError
+from elbowroom.scenario import load_scenario
+from elbowroom.sim import new_run_dir, run_scenario
+from elbowroom.trajectory.base import Trajectory
+from test_sim_testcontroller import JointPD, make_joint_pd
+
+REQUIRED = (
+    "min_distance_m",
+    "ee_error_dynamic_max_m",
+    "ee_error_static_max_m",
+    "repulsive_force_final_N",
+    "arm_angle_change_deg",
+    "collisions",
+    "completed",
+    "emergency_time_s",
+    "control_step_us_median",
+    "control_step_us_p99",
+    "sim_wall_s",
+    "realtime_factor",
+)
+
+
+def test_seed_variants_side_by_side(tmp_path: Path) -> None:
+    scenario = load_scenario("seed", ["sim.duration=0.3"])
+    result = run_scenario(
+        scenario, tmp_path / "out", plant="ideal", controller_factory=make_joint_pd
+    )
+    assert result.ok and list(result.runs) == ["A", "B", "C"]
+    doc = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert doc["scenario"] == "seed" and doc["plant"] == "ideal" and doc["source"] == "builtin:seed"
+    assert set(doc["variants"]) == {"A", "B", "C"}
+    for name in ("A", "B", "C"):
+        m = doc["variants"][name]
+        for key in REQUIRED:
+            assert key in m, key
+        assert m["steps"] == 300 and m["plant"] == "ideal" and m["controller"] == "JointPD"
+        assert m["collisions"] == 0 and m["completed"] is False
+        assert m["min_distance_m"] == pytest.approx(0.071, abs=0.002)
+    rows = list(csv.reader((tmp_path / "out" / "timeseries.csv").open()))
+    assert rows[0][0] == "variant" and len(rows) == 1 + 900
+    data = np.load(tmp_path / "out" / "timeseries.npz")
+    assert data["B/q"].shape == (300, 7)
+    assert result.files["csv"] == tmp_path / "out" / "timeseries.csv"
+    assert result.runs["C"].setup.control.avoidance.M_N == 0.0
+
+
+def test_a_scenario_by_name_with_overrides_and_no_variants(tmp_path: Path) -> None:
+    result = run_scenario(
+        "crossing", tmp_path, controller_factory=make_joint_pd, overrides=["sim.duration=0.2"]
+    )
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert "variants" not in doc and doc["steps"] == 200 and doc["plant"] == "mujoco"
+    assert list(result.runs) == ["crossing"]
+    assert len(list(csv.reader((tmp_path / "timeseries.csv").open()))) == 201
+
+
+def test_a_failing_variant_keeps_its_rows_and_the_others_run(tmp_path: Path) -> None:
+    def factory(name: str, robot: er.Robot, ref: Trajectory, opts: ControlOptions) -> Controller:
+        return JointPD(robot, ref, opts, fail_at=0.1 if opts.avoidance.D_N == 2.0 else None)
+
+    scenario = load_scenario("seed", ["sim.duration=0.2"])
+    result = run_scenario(scenario, tmp_path, plant="ideal", controller_factory=factory)
+    assert not result.ok and set(result.errors) == {"B"}
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["variants"]["B"]["steps"] == 100
+    assert "test controller fails" in doc["variants"]["B"]["error"]
+    assert doc["variants"]["C"]["steps"] == 200 and doc["variants"]["C"]["error"] is None
+
+
+def test_bad_controller_stops_before_simulating(tmp_path: Path) -> None:
+    def factory(name: str, robot: er.Robot, ref: Trajectory, opts: ControlOptions) -> Controller:
+        raise ElbowroomError(f"unknown controller {name!r}")
+
+    with pytest.raises(ElbowroomError, match="unknown controller 'inverse_dynamics'"):
+        run_scenario(load_scenario("seed"), tmp_path / "x", controller_factory=factory)
+    assert not (tmp_path / "x" / "metrics.json").exists()
+
+
+class _Interrupted(JointPD):
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = ()) -> Command:
+        if t >= 0.05:
+            raise KeyboardInterrupt
+        return super().step(t, q, dq, obstacles)
+
+
+def test_ctrl_c_saves_then_reraises(tmp_path: Path) -> None:
+    def factory(name: str, robot: er.Robot, ref: Trajectory, opts: ControlOptions) -> Controller:
+        return _Interrupted(robot, ref, opts)
+
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(load_scenario("seed"), tmp_path, plant="ideal", controller_factory=factory)
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert list(doc["variants"]) == ["A"] and doc["variants"]["A"]["steps"] == 50
+
+
+def test_default_factory_is_the_registry(tmp_path: Path) -> None:
+    """Without the registry: an error naming controller_factory=; with it: a bad name is refused by name."""
+    if importlib.util.find_spec("elbowroom.control.registry") is None:
+        with pytest.raises(ElbowroomError, match="controller_factory="):
+            run_scenario(load_scenario("crossing"), tmp_path)
+        return
+    with pytest.raises(ElbowroomError, match="unknown controller 'nosuch'"):
+        run_scenario(load_scenario("crossing", ["control.controller=nosuch"]), tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_new_run_dir_is_unique(tmp_path: Path) -> None:
+    a = new_run_dir(tmp_path, "seed")
+    b = new_run_dir(tmp_path, "seed")
+    assert a != b and a.is_dir() and b.is_dir() and a.name.startswith("seed-")
+
+
+@pytest.mark.parametrize(
+    "name", ["seed", "crossing", "two_obstacles", "point_cloud", "unavoidable", "seed5", "iiwa14"]
+)
+def test_every_builtin_runs_end_to_end_briefly(name: str, tmp_path: Path) -> None:
+    """0.15 s of every built-in on MuJoCo with the test controller: no error, no contact, no NaN."""
+    result = run_scenario(
+        load_scenario(name, ["sim.duration=0.15"]), tmp_path, controller_factory=make_joint_pd
+    )
+    assert result.ok, result.errors
+    for run in result.runs.values():
+        assert run.metrics["collisions"] == 0
+        assert run.metrics["ee_error_dynamic_max_m"] < 1e-3
+        assert not np.isnan(run.log.q).any() and not np.isnan(run.log.x).any()
