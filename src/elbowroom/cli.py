@@ -7,6 +7,7 @@ stderr and the command exits with status 2.
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Annotated
 
 import numpy as np
@@ -183,6 +184,83 @@ def scenarios() -> None:
     for name, summary in builtin_scenarios().items():
         table.add_row(name, summary)
     console.print(table)
+
+
+_METRIC_COLUMNS = (
+    ("min distance [mm]", "min_distance_m", 1e3, ".1f"),
+    ("final distance [mm]", "final_distance_m", 1e3, ".1f"),
+    ("ee error moving [mm]", "ee_error_dynamic_max_m", 1e3, ".4f"),
+    ("ee error static [mm]", "ee_error_static_max_m", 1e3, ".4f"),
+    ("arm angle change [deg]", "arm_angle_change_deg", 1.0, ".1f"),
+    ("final force [N]", "repulsive_force_final_N", 1.0, ".1f"),
+    ("collisions", "collisions", 1.0, "d"),
+    ("emergency [s]", "emergency_time_s", 1.0, ".2f"),
+    ("step median [us]", "control_step_us_median", 1.0, ".0f"),
+    ("completed", "completed", None, ""),
+)
+
+
+def _cell(value: object, scale: float | None, fmt: str) -> str:
+    if value is None:
+        return "-"
+    if scale is None or isinstance(value, bool):
+        return "yes" if value else "no"
+    if fmt == "d":
+        return str(int(value))  # type: ignore[call-overload]
+    return format(float(value) * scale, fmt)  # type: ignore[arg-type]
+
+
+@app.command()
+def run(
+    scenario: str = typer.Argument("seed", help="A built-in scenario name or a .toml file."),
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Output folder (default: a new one under ./runs/).")
+    ] = None,
+    plant: Annotated[
+        str | None, typer.Option("--plant", help="mujoco or ideal (default: the scenario's).")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a key: key.path=value (repeatable)."),
+    ] = None,
+    figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
+) -> None:
+    """Simulate a scenario (default: the seed's experiment), write metrics, time series and figures."""
+    from elbowroom.report.figures import write_run_figures
+    from elbowroom.scenario import load_scenario
+    from elbowroom.sim.run import new_run_dir, run_scenario
+
+    if plant is not None and plant not in ("mujoco", "ideal"):
+        from elbowroom.errors import InputError
+
+        raise InputError("--plant", plant, "expected 'mujoco' or 'ideal'")
+    sc = load_scenario(scenario, set_ or [], check=False)
+    out_dir = out if out is not None else new_run_dir("runs", sc.name or "run")
+    result = run_scenario(sc, out_dir, plant=plant)
+    logs = {name: r.log for name, r in result.runs.items()}
+    written = list(result.files.values())
+    if figures:
+        written += write_run_figures(
+            logs, out_dir, title=sc.name, d_safe=sc.avoidance.d_safe, d_lim=sc.avoidance.d_lim
+        )
+    console = Console() if sys.stdout.isatty() else Console(width=160)
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=f"{sc.name}: {result.metrics.get('plant')} plant")
+    table.add_column("run", no_wrap=True)
+    for head, *_ in _METRIC_COLUMNS:
+        table.add_column(escape(head), justify="right")
+    for name, r in result.runs.items():
+        table.add_row(
+            name, *(_cell(r.metrics.get(key), scale, fmt) for _, key, scale, fmt in _METRIC_COLUMNS)
+        )
+    console.print(table)
+    console.print(f"wrote {len(written)} files to {out_dir}", markup=False, highlight=False)
+    if result.errors:
+        for name, err in result.errors.items():
+            print(f"elbowroom: run {name!r} stopped early: {err}", file=sys.stderr)
+        raise typer.Exit(1)
 
 
 def main() -> None:
