@@ -6,6 +6,7 @@ stderr and the command exits with status 2.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -223,10 +224,15 @@ def run(
         list[str] | None,
         typer.Option("--set", help="Override a key: key.path=value (repeatable)."),
     ] = None,
-    figures: Annotated[bool, typer.Option(help="Write the PNG figures.")] = True,
+    figures: Annotated[
+        bool, typer.Option(help="Write the PNG figures, replay.html and report.html.")
+    ] = True,
 ) -> None:
-    """Simulate a scenario (default: the seed's experiment), write metrics, time series and figures."""
+    """Simulate a scenario (default: the seed's experiment); write metrics, time series,
+    figures, a 3D replay and a report."""
     from elbowroom.report.figures import write_run_figures
+    from elbowroom.report.html import scenario_text, write_report
+    from elbowroom.report.replay import write_replay
     from elbowroom.scenario import load_scenario
     from elbowroom.sim.run import new_run_dir, run_scenario
 
@@ -238,11 +244,15 @@ def run(
     out_dir = out if out is not None else new_run_dir("runs", sc.name or "run")
     result = run_scenario(sc, out_dir, plant=plant)
     logs = {name: r.log for name, r in result.runs.items()}
-    written = list(result.files.values())
+    scenario_file = Path(out_dir) / "scenario.toml"
+    scenario_file.write_text(scenario_text(sc))
+    written = [*result.files.values(), scenario_file]
     if figures:
         written += write_run_figures(
             logs, out_dir, title=sc.name, d_safe=sc.avoidance.d_safe, d_lim=sc.avoidance.d_lim
         )
+        written.append(write_replay(result, out_dir))
+        written.append(write_report(out_dir))
     console = Console() if sys.stdout.isatty() else Console(width=160)
     from rich.markup import escape
     from rich.table import Table
@@ -261,6 +271,59 @@ def run(
         for name, err in result.errors.items():
             print(f"elbowroom: run {name!r} stopped early: {err}", file=sys.stderr)
         raise typer.Exit(1)
+
+
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A folder written by 'elbowroom run'.")],
+) -> None:
+    """Regenerate report.html of a saved run (metrics, figures, replay, scenario)."""
+    from elbowroom.report.html import write_report
+
+    print(write_report(_run_dir(run_dir)))
+
+
+@app.command()
+def view(
+    run_dir: Annotated[Path, typer.Argument(help="A folder written by 'elbowroom run'.")],
+    serve: Annotated[
+        bool, typer.Option(help="Serve the folder on localhost instead (for a remote machine).")
+    ] = False,
+    port: Annotated[int, typer.Option(help="Port for --serve.")] = 8765,
+) -> None:
+    """Open the run's 3D replay in a browser, or serve it on 127.0.0.1."""
+    folder = _run_dir(run_dir)
+    page = folder / "replay.html"
+    if not page.is_file():
+        from elbowroom.errors import InputError
+
+        raise InputError("run_dir", str(folder), "has no replay.html; run 'elbowroom run' first")
+    if serve:
+        import functools
+        import http.server
+
+        handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(folder))
+        with http.server.ThreadingHTTPServer(("127.0.0.1", port), handler) as httpd:
+            print(
+                f"serving http://127.0.0.1:{port}/replay.html (Ctrl-C to stop); from another "
+                f"machine: ssh -L {port}:127.0.0.1:{port} this-host"
+            )
+            with contextlib.suppress(KeyboardInterrupt):
+                httpd.serve_forever()
+        return
+    import webbrowser
+
+    uri = page.resolve().as_uri()
+    if not webbrowser.open(uri):
+        print(f"no browser here; open {uri} (or use --serve)")
+
+
+def _run_dir(path: Path) -> Path:
+    if not (path / "metrics.json").is_file():
+        from elbowroom.errors import InputError
+
+        raise InputError("run_dir", str(path), "is not a run folder (no metrics.json)")
+    return path
 
 
 def main() -> None:
