@@ -3,8 +3,12 @@
 Prints JSON. For each case: the step's median and p99 [us] over many periods
 on a moving state, and the medians of its parts measured alone on the same
 inputs in the same process (Pinocchio: the kinematics and RNEA calls;
-distances: the obstacle query; linear algebra: the SVD of the task Jacobian;
-glue: the rest). Run: ``python benchmarks/bench_controller.py``.
+distances: the obstacle query as the step runs it, on the placements of the
+step's own kinematics pass; linear algebra: the null-space update, i.e. the
+SVD of the task Jacobian and what follows from it; reference: the trajectory
+sample; glue: the rest). ``compiled`` says whether the optional numba kernels
+ran (``pip install elbowroom[fast]``; ``ELBOWROOM_COMPILED=0`` for the numpy
+path). Run: ``python benchmarks/bench_controller.py [seed7|panda ...]``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import pinocchio as pin
 
 import elbowroom as er
 from elbowroom.control.osc import InverseDynamicsController
+from elbowroom.geometry.compiled import numba_enabled
 from elbowroom.geometry.shapes import Sphere
 from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
@@ -74,8 +79,8 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
     ee = robot._ee
 
     def pinocchio_calls() -> None:
-        pin.computeJointJacobians(model, data, q)
         pin.forwardKinematics(model, data, q, dq, zero)
+        pin.computeJointJacobians(model, data)
         pin.updateFramePlacement(model, data, ee)
         pin.getFrameJacobian(model, data, ee, LWA)
         pin.getFrameClassicalAcceleration(model, data, ee, LWA)
@@ -83,9 +88,11 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
 
     J = robot.jacobian(q)
     t = steps * 1e-3
+    ctl._kinematics(q, dq)  # the step's own pass: the query reads its placements
+    oMi = ctl._data.oMi
     parts = {
         "pinocchio_us": med(pinocchio_calls),
-        "distances_us": med(lambda: ctl.geometry.query(q, obs, t)),
+        "distances_us": med(lambda: ctl.geometry.query_placements(oMi, obs, t)),
         "linear_algebra_us": med(lambda: ctl.nullspace.update(J, 1e-3)),
         "reference_us": med(lambda: ctl.override.reference()),
     }
@@ -95,6 +102,7 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
         "robot": name,
         "capsules": len(robot.capsules),
         "obstacles": "2 moving spheres",
+        "compiled": numba_enabled(),
         "step_median_us": round(total, 1),
         "step_p99_us": round(float(np.percentile(times, 99)), 1),
         "share_of_1ms": round(total / 1000, 3),

@@ -21,6 +21,7 @@ given with the Pinocchio joint of the body that carries them.
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from collections.abc import Sequence
@@ -36,13 +37,15 @@ from elbowroom.geometry.batch import (
     capsules_vs_capsules_table,
     capsules_vs_cloud_table,
     capsules_vs_spheres,
+    capsules_vs_spheres_few,
     capsules_vs_spheres_table,
     inverse_lengths2,
 )
 from elbowroom.geometry.cloud import DEFAULT_SPACING, capsules_to_cloud_min
+from elbowroom.geometry.compiled import SPHERE_ROW
 from elbowroom.geometry.distance import core_normal
 from elbowroom.geometry.shapes import PointCloud, Shape
-from elbowroom.obstacles import Obstacle, ObstacleSet, obstacle_set
+from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 from elbowroom.robot.parts import LinkCapsule
 
 if TYPE_CHECKING:
@@ -176,6 +179,7 @@ class ArmGeometry:
         capsules: Sequence[LinkCapsule] | None = None,
         *,
         cloud_spacing: float = DEFAULT_SPACING,
+        compiled: bool | None = None,
     ) -> None:
         self.robot = robot
         self.model: pin.Model = robot.model
@@ -203,7 +207,22 @@ class ArmGeometry:
         self._joint_ext = np.append(self.joint, -1)
         self._H = np.zeros((self.k, 4, 4))
         self._rsum: weakref.WeakKeyDictionary[ObstacleSet, np.ndarray] = weakref.WeakKeyDictionary()
+        self._plans: weakref.WeakKeyDictionary[ObstacleSet, _SpherePlan] = (
+            weakref.WeakKeyDictionary()
+        )
         self._joint_list = [int(j) for j in self.joint]
+        self._ids = [(c, int(self.link[c]), int(self.joint[c])) for c in range(self.k)]
+        self._inv_len2_list = self._inv_len2.tolist()
+        self._radius_list = self.radius.tolist()
+        self._ids_array = np.array(self._ids, dtype=np.intp).reshape(-1, 3)
+        # The compiled few-spheres kernel (numba; compiled=None: when available).
+        self._kernel: Any = None
+        if compiled is not False:
+            from elbowroom.geometry.compiled import sphere_kernel
+
+            self._kernel = sphere_kernel()
+            if compiled and self._kernel is None:
+                raise InputError("compiled", compiled, "needs numba: pip install 'elbowroom[fast]'")
         self._joint_of_link = np.array(
             [robot.model.frames[f].parentJoint for f in robot._link_frames], dtype=np.intp
         )
@@ -256,12 +275,18 @@ class ArmGeometry:
         if data is None:
             data = self.data
             pin.forwardKinematics(self.model, data, q)
-        oMi = data.oMi
-        H = self._H
-        for i, j in enumerate(self._joint_list):
-            H[i] = oMi[j].np
-        E = H @ self._ends  # (k, 4, 2)
+        E = self._ends_placed(data.oMi)
         return E[:, :3, 0], E[:, :3, 1]
+
+    def _ends_placed(self, oMi: Any) -> np.ndarray:
+        """Homogeneous world ends (k, 4, 2) (columns a, b) from the joint placements ``oMi``."""
+        H = self._H
+        # One conversion of the whole vector is cheaper than indexing it per capsule.
+        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
+        for i, j in enumerate(self._joint_list):
+            H[i] = placements[j].np
+        E: np.ndarray = H @ self._ends
+        return E
 
     def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World ends ``a`` (k, 3), ``b`` (k, 3) [m] and radii (k,) [m] of the capsules at ``q``."""
@@ -349,11 +374,33 @@ class ArmGeometry:
                 its joint placements instead of computing them again.
         """
         q = self.check_q(q)
+        if data is None:
+            data = self.data
+            pin.forwardKinematics(self.model, data, q)
+        return self.query_placements(data.oMi, obstacles, t)
+
+    def query_placements(self, oMi: Any, obstacles: Obstacles, t: float = 0.0) -> ArmProximity:
+        """:meth:`query` from joint placements already computed: no kinematics, no check of ``q``.
+
+        ``oMi`` is ``data.oMi`` of a ``pin.Data`` of ``robot.model`` after
+        ``forwardKinematics`` (or ``computeJointJacobians``) at a finite
+        configuration, e.g. the controller's own, once per period. Same result
+        as :meth:`query` at that configuration.
+
+        A few spheres (at most ``FEW_PAIRS`` capsule-sphere pairs) take a
+        plain-float path (:func:`~elbowroom.geometry.batch.capsules_vs_spheres_few`)
+        that gives the batched kernel's numbers to rounding.
+        """
         t = _check_t(t)
         obs = obstacles if type(obstacles) is ObstacleSet else obstacle_set(obstacles)
-        A, B = self._ends_world(q, data)
-        off, vel = obs.offsets(t)
         m = len(obs)
+        if 0 < self.k * m <= FEW_PAIRS and obs.spheres.size == m:
+            prox = self._query_few(oMi, obs, t)
+            if prox is not None:
+                return prox
+        E = self._ends_placed(oMi)
+        A, B = E[:, :3, 0], E[:, :3, 1]
+        off, vel = obs.offsets(t)
         if self.k and m and obs.spheres.size == m:  # the common case: spheres only
             rsum = self._rsum.get(obs)
             if rsum is None:
@@ -372,6 +419,60 @@ class ArmGeometry:
                 self._query_groups(A, B, obs, off, dist, pa, po, nrm, cap)
         return ArmProximity(
             t, dist, pa, po, nrm, self._link_ext[cap], cap, self._joint_ext[cap], vel.copy()
+        )
+
+    def _query_few(self, oMi: Any, obs: ObstacleSet, t: float) -> ArmProximity | None:
+        """A few spheres in plain floats; None in the rare cases the batched kernel handles."""
+        plan = self._plans.get(obs)
+        if plan is None:
+            plan = self._plans[obs] = _SpherePlan(self, obs)
+        if self._kernel is not None:
+            return self._query_compiled(oMi, obs, t, plan)
+        centers, velocities = plan.at(obs, t)
+        E = self._ends_placed(oMi)[:, :3].tolist()
+        few = capsules_vs_spheres_few(
+            E, self._inv_len2_list, self._radius_list, plan.radius_sum, centers, plan.radii
+        )
+        if few is None:
+            return None
+        rows, nearest = few
+        for row, v in zip(rows, velocities, strict=True):
+            row += v
+        # One array for the floats, one for the indices; the fields are views of them.
+        F = np.array(rows)
+        ids = self._ids
+        I = np.array([ids[c] for c in nearest], dtype=np.intp)
+        return ArmProximity(
+            t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
+        )
+
+    def _query_compiled(
+        self, oMi: Any, obs: ObstacleSet, t: float, plan: _SpherePlan
+    ) -> ArmProximity | None:
+        """:meth:`_query_few` by the compiled kernel (:mod:`elbowroom.geometry.compiled`)."""
+        H = self._H
+        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
+        for i, j in enumerate(self._joint_list):
+            H[i] = placements[j].np
+        m = len(obs)
+        F = np.empty((m, 13))
+        I = np.empty((m, 3), dtype=np.intp)
+        if not self._kernel(
+            H,
+            self._ends,
+            self._inv_len2,
+            self.radius,
+            plan.radius_sum_array,
+            plan.rows(obs, t),
+            t,
+            plan.radii_array,
+            self._ids_array,
+            F,
+            I,
+        ):
+            return None
+        return ArmProximity(
+            t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
         )
 
     def _query_groups(
@@ -487,6 +588,87 @@ class ArmGeometry:
         return capsules_vs_cloud_table(A, B, self.radius, cloud, off[j], self.cloud_spacing)
 
 
+#: Most capsule-sphere pairs (capsules x spheres) for the plain-float query path; above it
+#: the batched numpy kernel is faster (benchmarks/bench_distance.py).
+FEW_PAIRS = 32
+
+
+class _SpherePlan:
+    """Sphere centres and velocities of a spheres-only ObstacleSet at time ``t``, in floats.
+
+    Built once per set (like the radius sums): static obstacles keep the
+    centre and velocity the set gives them; a :class:`ConstantVelocity`
+    obstacle's centre is ``c + ((start + v (t - t0)) - home)``, the set's own
+    arithmetic written out per coordinate (the same numbers). Any other
+    motion makes every call go through :meth:`ObstacleSet.offsets`.
+    """
+
+    def __init__(self, geo: ArmGeometry, obs: ObstacleSet) -> None:
+        self.radius_sum_array = np.ascontiguousarray(geo.radius[:, None] + obs.sphere_radius)
+        self.radius_sum: list[list[float]] = self.radius_sum_array.tolist()
+        self.radii_array = np.ascontiguousarray(obs.sphere_radius, dtype=float)
+        self.radii: list[float] = self.radii_array.tolist()
+        self.generic = False
+        self.moving: list[
+            tuple[int, list[float], list[float], float, list[float], list[float]]
+        ] = []
+        off, vel = obs.offsets(0.0)
+        self.centers: list[list[float]] = (obs.sphere_center + off).tolist()
+        self.velocities: list[list[float]] = vel.tolist()
+        for j, o in enumerate(obs.obstacles):
+            if not o.moving:
+                continue
+            mo = o.motion
+            if type(mo) is not ConstantVelocity or mo.start is None:
+                self.generic = True
+                break
+            self.moving.append(
+                (
+                    j,
+                    mo.start.tolist(),
+                    mo.velocity.tolist(),
+                    float(mo.t0),
+                    obs.home[j].tolist(),
+                    obs.sphere_center[j].tolist(),
+                )
+            )
+            self.velocities[j] = mo.velocity.tolist()
+
+    @functools.cached_property
+    def _rows(self) -> np.ndarray:
+        P = np.zeros((len(self.centers), SPHERE_ROW))
+        P[:, :3] = self.centers  # static: the centre as start, no motion
+        P[:, 13:16] = self.velocities
+        for j, start, v, t0, home, center in self.moving:
+            P[j, :13] = [*start, *v, t0, *home, *center]
+        return P
+
+    def rows(self, obs: ObstacleSet, t: float) -> np.ndarray:
+        """The compiled kernel's sphere rows (m, 16) (see :data:`SPHERE_ROW`)."""
+        if not self.generic:
+            return self._rows
+        centers, vel = self.at(obs, t)
+        P = np.zeros((len(centers), SPHERE_ROW))
+        P[:, :3] = centers
+        P[:, 13:16] = vel
+        return P
+
+    def at(self, obs: ObstacleSet, t: float) -> tuple[list[list[float]], list[list[float]]]:
+        """``(centres, velocities)``, each [x, y, z] per sphere, at time ``t`` [s]."""
+        if self.generic:
+            off, vel = obs.offsets(t)
+            return (obs.sphere_center + off).tolist(), vel.tolist()
+        centers = self.centers.copy()
+        for j, (sx, sy, sz), (vx, vy, vz), t0, (hx, hy, hz), (cx, cy, cz) in self.moving:
+            dt = t - t0
+            centers[j] = [
+                cx + ((sx + vx * dt) - hx),
+                cy + ((sy + vy * dt) - hy),
+                cz + ((sz + vz * dt) - hz),
+            ]
+        return centers, self.velocities
+
+
 def _check_t(t: Any) -> float:
     try:
         x = float(t)
@@ -497,13 +679,19 @@ def _check_t(t: Any) -> float:
     return x
 
 
-_CACHE: weakref.WeakKeyDictionary[Any, ArmGeometry] = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary[Any, dict[bool, ArmGeometry]] = weakref.WeakKeyDictionary()
 
 
 def arm_geometry(robot: Robot) -> ArmGeometry:
-    """The :class:`ArmGeometry` of ``robot``'s own capsules (built once per robot, then cached)."""
-    geo = _CACHE.get(robot)
+    """The :class:`ArmGeometry` of ``robot``'s own capsules (built once per robot, then cached;
+    one with and one without the compiled kernels, as :func:`~elbowroom.geometry.compiled.numba_enabled` says)."""
+    from elbowroom.geometry.compiled import numba_enabled
+
+    built = _CACHE.get(robot)
+    if built is None:
+        built = _CACHE[robot] = {}
+    on = numba_enabled()
+    geo = built.get(on)
     if geo is None:
-        geo = ArmGeometry(robot)
-        _CACHE[robot] = geo
+        geo = built[on] = ArmGeometry(robot, compiled=on)
     return geo

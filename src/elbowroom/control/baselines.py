@@ -174,7 +174,7 @@ class VelocityDamperQP(VelocityController):
         distances = np.zeros(0)
         forces = np.zeros(0)
         if obstacles is not None and not (isinstance(obstacles, (tuple, list)) and not obstacles):
-            prox = self.geometry.query(q, obstacles, t)
+            prox = self.geometry.query_placements(self._data.oMi, obstacles, t)
             distances = prox.distance
             forces = np.zeros(distances.shape)
             av = self.options.avoidance

@@ -21,7 +21,7 @@ import numpy as np
 
 from elbowroom.control.base import Command
 from elbowroom.control.config import ControlOptions
-from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController
+from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController, _least
 from elbowroom.errors import InputError
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -111,7 +111,7 @@ class VelocityController(RedundancyController):
         N = ns.N
         tau_v, distances, forces = self._repulsion(t, q, obstacles)
         f_N = N @ tau_v
-        self.emergency.update(float(distances.min()) if distances.size else math.inf, dt)
+        self.emergency.update(_least(distances), dt)
         v_task = vel_d[rows] + self.emergency.gain * self.kp * err[rows]
         dx_N = self._self_motion(f_N)
         dq_cmd = ns.pinv @ v_task + N.T @ dx_N

@@ -16,16 +16,27 @@ the next; :meth:`NullSpace.update` aligns them with the previous step's basis
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.linalg.lapack import dgesvd as _gesvd
 
+from elbowroom.control.compiled import dgesvd_lwork
 from elbowroom.errors import InputError
 
 
 class NullSpace:
     """Per-step pseudo-inverse and continuous null-space basis of an (m, n) Jacobian."""
 
-    def __init__(self, m: int, n: int, eps: float = 1e-2, lambda_max: float = 5e-2) -> None:
+    def __init__(
+        self,
+        m: int,
+        n: int,
+        eps: float = 1e-2,
+        lambda_max: float = 5e-2,
+        *,
+        compiled: bool | None = None,
+    ) -> None:
         if not m < n:
             raise InputError(
                 "task",
@@ -42,6 +53,21 @@ class NullSpace:
         self.sigma_min = 0.0
         self.damping2 = 0.0
         self._has_prev = False
+        self._lwork = dgesvd_lwork(m, n)
+        # The compiled update (numba, r = 1 only; compiled=None: when available).
+        self._kernel: Any = None
+        if compiled is not False and self.r == 1:
+            from elbowroom.control.compiled import nullspace_kernel
+
+            self._kernel = nullspace_kernel()
+            if compiled and self._kernel is None:
+                raise InputError("compiled", compiled, "needs numba: pip install 'elbowroom[fast]'")
+        if self._kernel is not None:
+            self._out = np.zeros(2)
+            self._ints = np.array([m, n, m, m, n, self._lwork, 0], dtype=np.intc)
+            self._jobs = np.frombuffer(b"AA", dtype=np.int8).copy()
+            self._scratch = (np.empty(m * n), np.empty(m), np.empty(m * m), np.empty(n * n))
+            self._no_orient = np.zeros(n)
 
     def reset(self) -> None:
         """Forget the previous basis (the next update starts a new continuous sequence)."""
@@ -55,7 +81,9 @@ class NullSpace:
         of ``N`` is chosen so that ``orient @ N^T > 0`` (SRS arms: ``J_psi``, so ``+x_N``
         raises the arm angle); afterwards continuity alone keeps the sign.
         """
-        U, s, Vt, info = _gesvd(J, compute_uv=1, full_matrices=1)
+        if self._kernel is not None and self._update_compiled(J, dt, orient):
+            return
+        U, s, Vt, info = _gesvd(J, compute_uv=1, full_matrices=1, lwork=self._lwork)
         if info != 0:  # LAPACK did not converge (never seen on finite input)
             U, s, Vt = np.linalg.svd(J)
         smin = float(s[-1])
@@ -84,3 +112,35 @@ class NullSpace:
             self.N_dot[:] = 0.0
         self.N = np.ascontiguousarray(N)
         self._has_prev = True
+
+    def _update_compiled(self, J: np.ndarray, dt: float, orient: np.ndarray | None) -> bool:
+        """:meth:`update` by the compiled kernel (r = 1); False if LAPACK did not converge."""
+        n, m = self.n, self.m
+        pinv, N = np.empty((n, m)), np.empty((1, n))
+        a, s, u, vt = self._scratch
+        info = self._kernel(
+            J,
+            float(dt),
+            self._no_orient if orient is None else np.ascontiguousarray(orient, dtype=float),
+            orient is not None,
+            self.eps,
+            self.lambda_max2,
+            self.N,
+            self._has_prev,
+            pinv,
+            N,
+            self.N_dot,
+            self._out,
+            self._ints,
+            self._jobs,
+            a,
+            s,
+            u,
+            vt,
+        )
+        if info != 0:
+            return False
+        self.sigma_min, self.damping2 = self._out.tolist()
+        self.pinv, self.N = pinv, N
+        self._has_prev = True
+        return True

@@ -31,12 +31,14 @@ import numpy as np
 import pinocchio as pin
 
 from elbowroom.control.base import Command, Controller, Status, StepInfo
+from elbowroom.control.compiled import acceleration_kernel, repulsion_kernel
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.emergency import EmergencyState
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.control.selfmotion import SelfMotionFilter
 from elbowroom.errors import InputError
+from elbowroom.geometry.compiled import numba_enabled as compiled_enabled
 from elbowroom.robot.armangle import arm_angle_from_points
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -46,6 +48,14 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_OBSTACLES: tuple[()] = ()
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
+
+
+def _least(distances: np.ndarray) -> float:
+    """``min_j d_j`` [m] (``inf`` for none), as floats: cheaper than ``ndarray.min`` here.
+
+    Distances are never NaN (an unseen obstacle is ``inf``).
+    """
+    return min(distances.tolist()) if distances.size else math.inf
 
 
 class RedundancyController(Controller):
@@ -95,11 +105,13 @@ class RedundancyController(Controller):
         self.override = SpeedOverride(reference, ramp_time=opts.emergency.stop_time)
         self.emergency = EmergencyState(opts.emergency, av.d_lim, self.override)
         self.geometry = arm_geometry(robot)
+        self._repulse = repulsion_kernel() if compiled_enabled() else None
         self._model = robot.model
         self._data = robot.model.createData()
         self._ee = robot._ee
         self._srs = robot._srs_frames
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
+        self._tau_max_list: list[float] = self._tau_max.tolist()
         self._zero = np.zeros(self.n)
         self._err = np.empty(6)
         self._friction = bool(np.any(robot.viscous) or np.any(robot.coulomb))
@@ -128,8 +140,9 @@ class RedundancyController(Controller):
         dq = np.asarray(dq, dtype=float)
         if q.shape != (self.n,) or dq.shape != (self.n,):
             raise InputError("q, dq", (q.shape, dq.shape), f"expected shapes ({self.n},)")
-        # NaN or inf anywhere makes the sum non-finite (one reduction per vector).
-        return q, dq, math.isfinite(float(q.sum()) + float(dq.sum()))
+        # NaN or inf anywhere makes the sum non-finite (summed as floats: cheaper than
+        # numpy's reductions on 7 numbers).
+        return q, dq, math.isfinite(sum(q.tolist()) + sum(dq.tolist()))
 
     def _next_reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The reference for this period (its start at the first step)."""
@@ -139,23 +152,31 @@ class RedundancyController(Controller):
 
     def _kinematics(
         self, q: np.ndarray, dq: np.ndarray | None
-    ) -> tuple[Any, np.ndarray, np.ndarray | None]:
-        """``(T_ee, J (m, n), h (m,) or None)``; joint Jacobians stay in ``data.J`` for repulsion."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(T_ee (4, 4), J (m, n), h (m,) or None)``: one kinematics pass for the step.
+
+        Joint placements stay in ``data.oMi`` (the obstacle query reads them) and joint
+        Jacobians in ``data.J`` (the repulsion maps forces with them).
+        """
         model, data = self._model, self._data
-        pin.computeJointJacobians(model, data, q)
         drift = None
         if dq is not None:
             pin.forwardKinematics(model, data, q, dq, self._zero)
-            drift = pin.getFrameClassicalAcceleration(model, data, self._ee, _LWA).vector[self.rows]
-        T = pin.updateFramePlacement(model, data, self._ee)
-        J = pin.getFrameJacobian(model, data, self._ee, _LWA)[self.rows]
-        return T, J, drift
+            pin.computeJointJacobians(model, data)  # from the placements just computed
+            drift = pin.getFrameClassicalAcceleration(model, data, self._ee, _LWA).vector
+            if self.m != 6:
+                drift = drift[self.rows]
+        else:
+            pin.computeJointJacobians(model, data, q)
+        T = pin.updateFramePlacement(model, data, self._ee).homogeneous
+        J = pin.getFrameJacobian(model, data, self._ee, _LWA)
+        return T, (J if self.m == 6 else J[self.rows]), drift
 
-    def _task_error(self, pose_d: np.ndarray, T: Any) -> np.ndarray:
+    def _task_error(self, pose_d: np.ndarray, T: np.ndarray) -> np.ndarray:
         """``[p_d - p; log(R_d R^T)]`` (6,), world frame (a view reused every step)."""
         err = self._err
-        err[:3] = pose_d[:3, 3] - T.translation
-        err[3:] = pin.log3(pose_d[:3, :3] @ T.rotation.T)
+        err[:3] = pose_d[:3, 3] - T[:3, 3]
+        err[3:] = pin.log3(pose_d[:3, :3] @ T[:3, :3].T)
         return err
 
     def _arm_angle(self, q: np.ndarray) -> tuple[float, np.ndarray | None]:
@@ -179,7 +200,7 @@ class RedundancyController(Controller):
     def _info(
         self,
         ref_pose: np.ndarray,
-        T: Any,
+        T: np.ndarray,
         err: np.ndarray,
         distances: np.ndarray,
         forces: np.ndarray,
@@ -201,7 +222,7 @@ class RedundancyController(Controller):
             speed=self.override.sigma,
             tau=self.override.tau,
             x_d=ref_pose,
-            x=T.homogeneous,
+            x=T,
             ee_error=math.sqrt(float(err[:3] @ err[:3])),
         )
 
@@ -211,24 +232,41 @@ class RedundancyController(Controller):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(tau_v (n,), d_j (k,), f_v(d_j) (k,))``, ``tau_v = sum_j J_p(p_j)^T f_v(d_j) n_j``.
 
-        Uses this step's joint Jacobians (``data.J``, world frame): a force ``F`` at
-        world point ``p`` is the wrench ``[F; p x F]``, which maps to ``J^T [F; p x F]``
-        over the joints that move the point's link.
+        Reads this step's kinematics (call :meth:`_kinematics` at ``q`` first): the
+        joint placements for the obstacle query and the joint Jacobians (``data.J``,
+        world frame): a force ``F`` at world point ``p`` is the wrench ``[F; p x F]``,
+        which maps to ``J^T [F; p x F]`` over the joints that move the point's link.
         """
         if obstacles is None or (isinstance(obstacles, (tuple, list)) and not obstacles):
             self.last_proximity = None
             return self._zero.copy(), _EMPTY, _EMPTY
-        prox = self.geometry.query(q, obstacles, t)
+        prox = self.geometry.query_placements(self._data.oMi, obstacles, t)
         self.last_proximity = prox
         d = prox.distance
-        forces = np.zeros(d.shape)
-        tau_v = self._zero.copy()
+        dl = d.tolist()
         if not self.repulsion_on:
-            return tau_v, d, forces
+            return self._zero.copy(), d, np.zeros(len(dl))
         law = self.law
-        Jw = self._data.J
-        support = self.geometry._support
-        for j, dj in enumerate(d.tolist()):
+        if self._repulse is not None:  # the compiled loop below (control/compiled.py)
+            tau_c, forces_c = np.empty(self.n), np.empty(len(dl))
+            self._repulse(
+                d,
+                prox.normal,
+                prox.point_arm,
+                prox.joint,
+                self._data.J,
+                self.geometry._support,
+                law.K,
+                law.f_max,
+                law.d_safe,
+                law.d_lim,
+                tau_c,
+                forces_c,
+            )
+            return tau_c, d, forces_c
+        forces = [0.0] * len(dl)
+        tau_v = None
+        for j, dj in enumerate(dl):
             f = law.force(dj) if math.isfinite(dj) else 0.0
             if f <= 0.0:
                 continue
@@ -236,9 +274,18 @@ class RedundancyController(Controller):
             nx, ny, nz = prox.normal[j].tolist()
             px, py, pz = prox.point_arm[j].tolist()
             Fx, Fy, Fz = f * nx, f * ny, f * nz
-            wrench = np.array([Fx, Fy, Fz, py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx])
-            tau_v += (wrench @ Jw) * support[int(prox.joint[j])]
-        return tau_v, d, forces
+            wrench = np.array((Fx, Fy, Fz, py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx))
+            tau_j = (wrench @ self._data.J) * self.geometry._support[int(prox.joint[j])]
+            tau_v = tau_j if tau_v is None else tau_v + tau_j
+        return (self._zero.copy() if tau_v is None else tau_v), d, np.array(forces)
+
+    @staticmethod
+    def _exceeds(values: list[float], limits: list[float]) -> bool:
+        """True when some ``|values[i]| > limits[i]`` (plain floats; NaN never exceeds)."""
+        for v, lim in zip(values, limits, strict=True):  # noqa: SIM110 (a loop beats any(...))
+            if v > lim or -v > lim:
+                return True
+        return False
 
     def _invalid_info(self) -> StepInfo:
         eye = np.eye(4)
@@ -272,6 +319,17 @@ class RedundancyController(Controller):
 class InverseDynamicsController(RedundancyController):
     """The seed's controller (torque level); see the module docstring for the law."""
 
+    def __init__(
+        self, robot: Robot, reference: Trajectory, options: ControlOptions | None = None
+    ) -> None:
+        super().__init__(robot, reference, options)
+        self._accelerate = acceleration_kernel() if compiled_enabled() else None
+        # The compiled step keeps to the mass-damping law: not for subclasses that change it.
+        self._plain_null_acceleration = (
+            type(self)._null_acceleration is InverseDynamicsController._null_acceleration
+        )
+        self._no_M = np.zeros((self.r, self.r))
+
     def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
         if not valid:
@@ -281,27 +339,63 @@ class InverseDynamicsController(RedundancyController):
         pose_d, vel_d, acc_d = self._next_reference()
         T, J, drift = self._kinematics(q, dq)
         assert drift is not None
-        rows = self.rows
         err = self._task_error(pose_d, T)
-        gain = self.emergency.gain
-        a_star = acc_d[rows] + gain * (self.kd * (vel_d[rows] - J @ dq) + self.kp * err[rows])
+        gain = self.emergency.gain  # this period's, before the emergency state moves on
 
         psi, orient = self._arm_angle(q)
         ns = self.nullspace
         ns.update(J, dt, orient)
         N = ns.N
-        dx_N = N @ dq
 
         tau_v, distances, forces = self._repulsion(t, q, obstacles)
-        f_N = N @ tau_v
-        self.emergency.update(float(distances.min()) if distances.size else math.inf, dt)
+        self.emergency.update(_least(distances), dt)
 
-        ddq = ns.pinv @ (a_star - drift) + N.T @ self._null_acceleration(
-            q, dq, f_N, dx_N, tau_v, distances
-        )
+        if self._accelerate is not None and self._plain_null_acceleration:
+            # The lines below, compiled as one loop (control/compiled.py).
+            sm = self.selfmotion
+            ddq, dx_N, f_N = np.empty(self.n), np.empty(self.r), np.empty(self.r)
+            self._accelerate(
+                J,
+                dq,
+                vel_d,
+                acc_d,
+                err,
+                self.kp,
+                self.kd,
+                gain,
+                drift,
+                ns.pinv,
+                N,
+                ns.N_dot,
+                tau_v,
+                self._no_M if sm.M_inv is None else sm.M_inv,
+                sm.D_inv if sm.first_order else sm.D,
+                sm.K,
+                sm.x_N,
+                sm.k_v,
+                sm.first_order,
+                sm.has_spring,
+                dt,
+                ddq,
+                dx_N,
+                f_N,
+            )
+        else:
+            if self.m == 6:
+                a_star = self.kd * (vel_d - J @ dq) + self.kp * err
+            else:
+                rows = self.rows
+                vel_d, acc_d = vel_d[rows], acc_d[rows]
+                a_star = self.kd * (vel_d - J @ dq) + self.kp * err[rows]
+            a_star = acc_d + (a_star if gain == 1.0 else gain * a_star)
+            dx_N = N @ dq
+            f_N = N @ tau_v
+            ddq = ns.pinv @ (a_star - drift) + N.T @ self._null_acceleration(
+                q, dq, f_N, dx_N, tau_v, distances
+            )
         tau = self._torque(q, dq, ddq, tau_v)
         saturated = False
-        if self.options.saturate and float(np.max(np.abs(tau) - self._tau_max)) > 0.0:
+        if self.options.saturate and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
         info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated)

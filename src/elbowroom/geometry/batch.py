@@ -13,6 +13,8 @@ normal from the obstacle toward the capsule, each (k, m, 3).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from elbowroom.geometry.closest import perpendicular, segment_box, vecdot
@@ -25,6 +27,7 @@ __all__ = [
     "capsules_vs_capsules_table",
     "capsules_vs_cloud_table",
     "capsules_vs_spheres",
+    "capsules_vs_spheres_few",
     "capsules_vs_spheres_table",
     "inverse_lengths2",
 ]
@@ -92,6 +95,72 @@ def capsules_vs_spheres(
     point_capsule -= radius.take(i)[:, None] * normal
     point_sphere = centers + radii[:, None] * normal
     return sd.take(flat), point_capsule, point_sphere, normal, i
+
+
+def capsules_vs_spheres_few(
+    ends: list[list[list[float]]],
+    inv_len2: list[float],
+    radius: list[float],
+    radius_sum: list[list[float]],
+    centers: list[list[float]],
+    radii: list[float],
+) -> tuple[list[list[float]], list[int]] | None:
+    """:func:`capsules_vs_spheres` for a few pairs, in plain floats: no numpy call at all.
+
+    The same law, evaluated in the same order; for a handful of pairs this is
+    several times faster than the batched kernel, whose cost is a fixed ~20
+    numpy calls. Arguments are Python lists: ``ends[c] = [[ax, bx], [ay, by],
+    [az, bz]]`` (capsule ``c``'s ends, per axis), ``inv_len2[c]``, ``radius[c]``,
+    ``radius_sum[c][j]``, ``centers[j] = [x, y, z]``, ``radii[j]``.
+
+    Returns ``(rows, nearest)``: one row per sphere, ``[d, p_capsule (3),
+    p_sphere (3), normal (3)]``, and the index of its nearest capsule; or None
+    when a centre lies on a capsule's axis (or a distance is NaN): call
+    :func:`capsules_vs_spheres` then.
+    """
+    sqrt = math.sqrt
+    rows = []
+    nearest = []
+    for j, (cx, cy, cz) in enumerate(centers):
+        best = math.inf
+        bc = -1
+        bx_ = by_ = bz_ = bd = 0.0
+        for c, ((ax, bx), (ay, by), (az, bz)) in enumerate(ends):
+            abx, aby, abz = bx - ax, by - ay, bz - az
+            il = inv_len2[c]
+            gx, gy, gz = cx - ax, cy - ay, cz - az
+            s = gx * (abx * il) + gy * (aby * il) + gz * (abz * il)
+            if s < 0.0:
+                s = 0.0
+            elif s > 1.0:
+                s = 1.0
+            gx -= s * abx
+            gy -= s * aby
+            gz -= s * abz
+            dc = sqrt(gx * gx + gy * gy + gz * gz)
+            sd = dc - radius_sum[c][j]
+            if sd < best:  # the first of equal minima, like argmin
+                best, bc, bx_, by_, bz_, bd = sd, c, gx, gy, gz, dc
+        if bc < 0 or not bd > 1e-12:
+            return None
+        nx, ny, nz = bx_ / -bd, by_ / -bd, bz_ / -bd
+        rc, rs = radius[bc], radii[j]
+        rows.append(
+            [
+                best,
+                (cx - bx_) - rc * nx,
+                (cy - by_) - rc * ny,
+                (cz - bz_) - rc * nz,
+                cx + rs * nx,
+                cy + rs * ny,
+                cz + rs * nz,
+                nx,
+                ny,
+                nz,
+            ]
+        )
+        nearest.append(bc)
+    return rows, nearest
 
 
 _ARANGE: dict[int, np.ndarray] = {}

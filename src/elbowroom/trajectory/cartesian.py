@@ -40,6 +40,14 @@ _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
 
 
+Floats3 = tuple[float, float, float]
+
+
+def _floats3(v: np.ndarray) -> Floats3:
+    x, y, z = np.asarray(v, dtype=float).tolist()
+    return x, y, z
+
+
 def _vec3(value: Any, field: str) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float)
@@ -79,6 +87,10 @@ class Segment:
         self.R0 = R0
         self.phi = np.asarray(pin.log3(R0.T @ R1))
         self.omega_dir = R0 @ self.phi  # world angular velocity per unit sigma'
+        self._omega = _floats3(self.omega_dir)
+        self._turns = bool(np.any(self.phi))  # False: R(sigma) = R0 (Exp(0) = I exactly)
+        self._pose0 = np.eye(4)  # R0 and the last row, copied and completed per sample
+        self._pose0[:3, :3] = R0
         self.length = length
         turn = float(np.linalg.norm(self.phi))
         self.lam = length if length > 1e-12 else ROTATION_SCALE * turn
@@ -91,6 +103,11 @@ class Segment:
 
     def position_one(self, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``p``, ``dp/dsigma``, ``d2p/dsigma2`` at one ``sigma``, each (3,)."""
+        p, d1, d2 = self.position_floats(sigma)
+        return np.array(p), np.array(d1), np.array(d2)
+
+    def position_floats(self, sigma: float) -> tuple[Floats3, Floats3, Floats3]:
+        """:meth:`position_one` as plain floats (the per-period path: no numpy call)."""
         raise NotImplementedError
 
     def rotation(self, sigma: np.ndarray) -> np.ndarray:
@@ -112,6 +129,7 @@ class Line(Segment):
     def __init__(self, p0: np.ndarray, p1: np.ndarray, R0: np.ndarray, R1: np.ndarray) -> None:
         self.p0, self.p1 = p0, p1
         self.d = p1 - p0
+        self._p0, self._d = _floats3(p0), _floats3(self.d)
         super().__init__(R0, R1, float(np.linalg.norm(self.d)))
 
     def position(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -124,6 +142,10 @@ class Line(Segment):
 
     def position_one(self, sigma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.p0 + sigma * self.d, self.d, _ZERO3
+
+    def position_floats(self, sigma: float) -> tuple[Floats3, Floats3, Floats3]:
+        (x, y, z), (dx, dy, dz) = self._p0, self._d
+        return (x + sigma * dx, y + sigma * dy, z + sigma * dz), self._d, (0.0, 0.0, 0.0)
 
 
 class Arc(Segment):
@@ -146,6 +168,7 @@ class Arc(Segment):
         self.e2 = np.cross(normal, self.e1)
         rel = p1 - self.center
         self.theta = float(np.arctan2(rel @ self.e2, rel @ self.e1)) % (2 * np.pi)
+        self._c, self._e1, self._e2 = _floats3(self.center), _floats3(self.e1), _floats3(self.e2)
         super().__init__(R0, R1, self.radius * self.theta)
 
     def position(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -167,6 +190,20 @@ class Arc(Segment):
             self.center + r * radial,
             (r * w) * (c * self.e2 - s * self.e1),
             (-r * w * w) * radial,
+        )
+
+    def position_floats(self, sigma: float) -> tuple[Floats3, Floats3, Floats3]:
+        # position_one written out per coordinate (the same operations).
+        th = self.theta * sigma
+        c, s = math.cos(th), math.sin(th)
+        r, w = self.radius, self.theta
+        rw, rww = r * w, -r * w * w
+        (cx, cy, cz), (ax, ay, az), (bx, by, bz) = self._c, self._e1, self._e2
+        ux, uy, uz = c * ax + s * bx, c * ay + s * by, c * az + s * bz
+        return (
+            (cx + r * ux, cy + r * uy, cz + r * uz),
+            (rw * (c * bx - s * ax), rw * (c * by - s * ay), rw * (c * bz - s * az)),
+            (rww * ux, rww * uy, rww * uz),
         )
 
 
@@ -193,24 +230,35 @@ class CartesianRun(Trajectory):
         return 6
 
     def _at(self, t: float) -> Sample:
+        # The per-period path: plain floats but for the rotation (same numbers as _eval).
         T, L = self._T, self.total
         p, dp, ddp = self.law.scalar(t / T)
         s = L * p
-        i = min(max(bisect.bisect_right(self._cum_list, s) - 1, 0), len(self.segments) - 1)
-        seg = self.segments[i]
+        segs = self.segments
+        i = 0
+        if len(segs) > 1:
+            i = min(max(bisect.bisect_right(self._cum_list, s) - 1, 0), len(segs) - 1)
+        seg = segs[i]
         sigma = min(max((s - self._cum_list[i]) / seg.lam, 0.0), 1.0)
         sd, sdd = L * dp / (T * seg.lam), L * ddp / (T * T * seg.lam)
-        pos, d1, d2 = seg.position_one(sigma)
-        pose = np.empty((4, 4))
-        pose[:3, :3] = seg.R0 @ pin.exp3(sigma * seg.phi)
-        pose[:3, 3] = pos
-        pose[3] = (0.0, 0.0, 0.0, 1.0)
-        vel = np.empty(6)
-        acc = np.empty(6)
-        vel[:3] = d1 * sd
-        vel[3:] = seg.omega_dir * sd
-        acc[:3] = d2 * (sd * sd) + d1 * sdd
-        acc[3:] = seg.omega_dir * sdd
+        (px, py, pz), (ax, ay, az), (bx, by, bz) = seg.position_floats(sigma)
+        wx, wy, wz = seg._omega
+        pose = seg._pose0.copy()
+        if seg._turns:
+            pose[:3, :3] = seg.R0 @ pin.exp3(sigma * seg.phi)
+        pose[:3, 3] = (px, py, pz)
+        sd2 = sd * sd
+        vel = np.array((ax * sd, ay * sd, az * sd, wx * sd, wy * sd, wz * sd))
+        acc = np.array(
+            (
+                bx * sd2 + ax * sdd,
+                by * sd2 + ay * sdd,
+                bz * sd2 + az * sdd,
+                wx * sdd,
+                wy * sdd,
+                wz * sdd,
+            )
+        )
         return Sample(pose, vel, acc)
 
     def _eval(self, t: np.ndarray) -> Sample:

@@ -111,9 +111,14 @@ class SpeedOverride:
 
     def reference(self) -> Sample:
         """``x(tau)``, ``x'(tau) sigma``, ``x''(tau) sigma^2 + x'(tau) sigma'`` at the current state."""
-        s = self.trajectory.at(self.tau)
-        if self.tau >= self.trajectory.duration:
-            return Sample(s.pos, np.zeros_like(s.vel), np.zeros_like(s.acc))
+        traj, tau = self.trajectory, self.tau
+        T = traj.duration
+        if 0.0 <= tau < T:  # inside the motion: the scalar sample, no range checks
+            s = traj._at(tau)
+        else:
+            s = traj.at(tau)
+            if tau >= T:
+                return Sample(s.pos, np.zeros_like(s.vel), np.zeros_like(s.acc))
         if self.sigma == 1.0 and self.sigma_dot == 0.0:  # at the planned speed
             return s
         return Sample(s.pos, s.vel * self.sigma, s.acc * self.sigma**2 + s.vel * self.sigma_dot)

@@ -1,0 +1,303 @@
+# mypy: disable-error-code="no-untyped-def"
+"""Optional compiled kernels (numba) for the controller's step: repulsion torque, null space.
+
+Same switch as :mod:`elbowroom.geometry.compiled` (numba installed with
+``pip install elbowroom[fast]``; ``ELBOWROOM_COMPILED=0`` turns it off). Each
+kernel is the numpy code it replaces written out as loops, the same
+operations in the same order but for the summation order inside matrix
+products; ``tests/test_compiled.py`` holds both paths to 1e-12.
+
+- :func:`repulsion_kernel`: ``f_v(d_j)`` (the law of
+  :class:`~elbowroom.control.potential.RepulsiveLaw`) and
+  ``tau_v = sum_j J_p(p_j)^T f_v(d_j) n_j`` (``RedundancyController._repulsion``).
+- :func:`nullspace_kernel`: :meth:`NullSpace.update <elbowroom.control.nullspace.NullSpace.update>`
+  for one redundant degree of freedom, with LAPACK's ``dgesvd`` called through
+  SciPy's Cython table: the very routine, with the same workspace, that
+  ``scipy.linalg.lapack.dgesvd`` calls, so the factors are the same numbers.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+
+from elbowroom.geometry.compiled import jit, numba_enabled
+
+__all__ = ["dgesvd_lwork", "nullspace_kernel", "repulsion_kernel"]
+
+
+def dgesvd_lwork(m: int, n: int) -> int:
+    """The workspace size ``scipy.linalg.lapack.dgesvd`` uses by default (both paths pass it)."""
+    mn = min(m, n)
+    return max(3 * mn + max(m, n), 5 * mn, 1)
+
+
+def repulsion_kernel() -> Any:
+    """:func:`_repulsion_kernel`, or None without numba (or switched off)."""
+    return _repulsion_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _repulsion_kernel() -> Any:
+    """The compiled repulsion kernel."""
+    import math
+
+    @jit(
+        "void(float64[:], float64[:, :], float64[:, :], intp[:], float64[:, :], "
+        "float64[:, ::1], float64, float64, float64, float64, float64[::1], float64[::1])"
+    )
+    def repulse(d, normal, point, joint, J, support, K, f_max, d_safe, d_lim, tau, forces):
+        """``forces[j] = f_v(d_j)``; ``tau = sum_j (J^T [F_j; p_j x F_j]) * support[joint_j]``."""
+        n = tau.shape[0]
+        for i in range(n):
+            tau[i] = 0.0
+        for j in range(d.shape[0]):
+            x = d[j]
+            f = 0.0
+            if math.isfinite(x):
+                if x >= d_safe:
+                    f = 0.0
+                elif x <= d_lim:
+                    f = f_max
+                else:
+                    f = K * (1.0 / x - 1.0 / d_safe)
+            forces[j] = f
+            if f <= 0.0:
+                continue
+            Fx, Fy, Fz = f * normal[j, 0], f * normal[j, 1], f * normal[j, 2]
+            px, py, pz = point[j, 0], point[j, 1], point[j, 2]
+            w0, w1, w2 = Fx, Fy, Fz
+            w3, w4, w5 = py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx
+            row = joint[j]
+            for i in range(n):
+                v = (
+                    w0 * J[0, i]
+                    + w1 * J[1, i]
+                    + w2 * J[2, i]
+                    + w3 * J[3, i]
+                    + w4 * J[4, i]
+                    + w5 * J[5, i]
+                )
+                tau[i] += v * support[row, i]
+
+    return repulse
+
+
+def nullspace_kernel() -> Any:
+    """:func:`_nullspace_kernel`, or None without numba (or switched off)."""
+    return _nullspace_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _nullspace_kernel() -> Any:
+    """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
+    import ctypes
+
+    from numba.extending import get_cython_function_address
+
+    try:
+        addr = get_cython_function_address("scipy.linalg.cython_lapack", "dgesvd")
+    except (ImportError, ValueError):
+        return None
+    # dgesvd(jobu, jobvt, m, n, a, lda, s, u, ldu, vt, ldvt, work, lwork, info): all pointers.
+    dgesvd = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 14))(addr)
+
+    @jit(
+        "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
+        "float64[:, ::1], boolean, float64[:, ::1], float64[:, ::1], float64[:, ::1], "
+        "float64[::1], intc[::1], int8[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1])",
+        cache=False,  # it holds a C function pointer: compiled once per process (~1 s)
+    )
+    def update(
+        J,
+        dt,
+        orient,
+        has_orient,
+        eps,
+        lambda_max2,
+        N_prev,
+        has_prev,
+        pinv,
+        N,
+        N_dot,
+        out,
+        ints,
+        jobs,
+        a,
+        s,
+        u,
+        vt,
+    ):
+        """``pinv`` (n, m), ``N`` (1, n), ``N_dot`` (1, n); ``out = [s_min, lambda^2]``.
+
+        ``ints = [m, n, lda, ldu, ldvt, lwork, info]``, ``jobs = b"AA"`` (full U and
+        V^T); ``a`` (m n), ``s`` (m), ``u`` (m m), ``vt`` (n n) are scratch in
+        Fortran order. Returns LAPACK's ``info`` (nonzero: not converged).
+        """
+        m, n = J.shape
+        for j in range(n):
+            for i in range(m):
+                a[i + j * m] = J[i, j]
+        work = np.empty(ints[5])
+        dgesvd(
+            jobs[0:].ctypes,
+            jobs[1:].ctypes,
+            ints[0:].ctypes,
+            ints[1:].ctypes,
+            a.ctypes,
+            ints[2:].ctypes,
+            s.ctypes,
+            u.ctypes,
+            ints[3:].ctypes,
+            vt.ctypes,
+            ints[4:].ctypes,
+            work.ctypes,
+            ints[5:].ctypes,
+            ints[6:].ctypes,
+        )
+        info = ints[6]
+        if info != 0:
+            return info
+        smin = s[m - 1]
+        lam2 = 0.0
+        if smin < eps:
+            lam2 = (1.0 - (smin / eps) ** 2) * lambda_max2
+        out[0] = smin
+        out[1] = lam2
+        # pinv = (Vt[:m].T * inv) @ U.T,  inv = s / (s^2 + lambda^2)
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += (vt[k + i * n] * (s[k] / (s[k] * s[k] + lam2))) * u[j + k * m]
+                pinv[i, j] = acc
+        # N = Vt[m:] (one row), its sign kept continuous (or set by orient at the start).
+        dot = 0.0
+        if has_prev:
+            for i in range(n):
+                dot += vt[m + i * n] * N_prev[0, i]
+        elif has_orient:
+            for i in range(n):
+                dot += orient[i] * vt[m + i * n]
+        flip = dot < 0.0
+        for i in range(n):
+            x = vt[m + i * n]
+            N[0, i] = -x if flip else x
+            N_dot[0, i] = (N[0, i] - N_prev[0, i]) / dt if has_prev else 0.0
+        return 0
+
+    return update
+
+
+def acceleration_kernel() -> Any:
+    """:func:`_acceleration_kernel`, or None without numba (or switched off)."""
+    return _acceleration_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _acceleration_kernel() -> Any:
+    """The compiled joint acceleration of the inverse-dynamics step."""
+
+    @jit(
+        "void(float64[:, :], float64[:], float64[:], float64[:], float64[:], "
+        "float64[:], float64[:], float64, float64[:], float64[:, :], float64[:, :], "
+        "float64[:, :], float64[:], float64[:, :], float64[:, :], float64[:, :], "
+        "float64[::1], float64, boolean, boolean, float64, float64[::1], float64[::1], "
+        "float64[::1])"
+    )
+    def accelerate(
+        J,
+        dq,
+        vel_d,
+        acc_d,
+        err,
+        kp,
+        kd,
+        gain,
+        drift,
+        pinv,
+        N,
+        N_dot,
+        tau_v,
+        M_inv,
+        D_or_Dinv,
+        K,
+        x_N,
+        k_v,
+        first_order,
+        has_spring,
+        dt,
+        ddq,
+        dx_N,
+        f_N,
+    ):
+        """``InverseDynamicsController`` from the inner loop to ``q''`` (see its step):
+
+        ``a* = x_d'' + g (K_D (x_d' - J q') + K_P e)``; ``x_N' = N q'``, ``f_N = N tau_v``,
+        ``h_N = N' q'``; ``lambda`` by the self-motion law (``D_or_Dinv``: ``D_N^-1``
+        when first order, else ``D_N``); ``x_N += x_N' dt``;
+        ``q'' = J^+ (a* - h) + N^T lambda``. Writes ``ddq`` (n,), ``dx_N``, ``f_N`` (r,).
+        """
+        m, n = J.shape
+        r = N.shape[0]
+        rhs = np.empty(m)
+        for i in range(m):
+            jdq = 0.0
+            for k in range(n):
+                jdq += J[i, k] * dq[k]
+            inner = kd[i] * (vel_d[i] - jdq) + kp[i] * err[i]
+            a_star = acc_d[i] + (inner if gain == 1.0 else gain * inner)
+            rhs[i] = a_star - drift[i]
+        h = np.empty(r)
+        for i in range(r):
+            a = 0.0
+            b = 0.0
+            c = 0.0
+            for k in range(n):
+                a += N[i, k] * dq[k]
+                b += N[i, k] * tau_v[k]
+                c += N_dot[i, k] * dq[k]
+            dx_N[i] = a
+            f_N[i] = b
+            h[i] = c
+        force = np.empty(r)
+        for i in range(r):
+            kx = 0.0
+            if has_spring:
+                for k in range(r):
+                    kx += K[i, k] * x_N[k]
+            force[i] = f_N[i] - kx if has_spring else f_N[i]
+        lam = np.empty(r)
+        if first_order:
+            for i in range(r):
+                v = 0.0
+                for k in range(r):
+                    v += D_or_Dinv[i, k] * force[k]
+                lam[i] = k_v * (v - dx_N[i]) - h[i]
+        else:
+            tmp = np.empty(r)
+            for i in range(r):
+                v = 0.0
+                for k in range(r):
+                    v += D_or_Dinv[i, k] * dx_N[k]
+                tmp[i] = force[i] - v
+            for i in range(r):
+                v = 0.0
+                for k in range(r):
+                    v += M_inv[i, k] * tmp[k]
+                lam[i] = v - h[i]
+        for i in range(r):
+            x_N[i] += dx_N[i] * dt
+        for i in range(n):
+            v = 0.0
+            for k in range(m):
+                v += pinv[i, k] * rhs[k]
+            w = 0.0
+            for k in range(r):
+                w += N[k, i] * lam[k]
+            ddq[i] = v + w
+
+    return accelerate
