@@ -475,6 +475,60 @@ class ArmGeometry:
             t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
         )
 
+    def query_repulse(
+        self, oMi: Any, obstacles: Any, t: float, kernel: Any, J: Any, law: np.ndarray
+    ) -> tuple[ArmProximity, np.ndarray, np.ndarray] | None:
+        """``(prox, tau_v, forces)``: :meth:`query_placements` and the repulsion torque in one
+        compiled call (``kernel``: :func:`~elbowroom.control.compiled.proximity_repulsion_kernel`,
+        ``J`` the joint Jacobians ``data.J``, ``law = [K, f_max, d_safe, d_lim]``).
+
+        None where the compiled few-spheres path does not apply (the caller then queries
+        and repulses apart); the same numbers as the two apart otherwise.
+        """
+        obs = obstacles if type(obstacles) is ObstacleSet else None
+        if obs is None or self._kernel is None:
+            return None
+        m = len(obs)
+        if not (0 < self.k * m <= FEW_PAIRS and obs.spheres.size == m):
+            return None
+        t = _check_t(t)
+        plan = self._plans.get(obs)
+        if plan is None:
+            plan = self._plans[obs] = _SpherePlan(self, obs)
+        H = self._H
+        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
+        for i, j in enumerate(self._joint_list):
+            H[i] = placements[j].np
+        F = np.empty((m, 13))
+        I = np.empty((m, 3), dtype=np.intp)
+        tau = np.empty(self.n)
+        forces = np.empty(m)
+        if not kernel(
+            H,
+            self._ends,
+            self._inv_len2,
+            self.radius,
+            plan.radius_sum_array,
+            plan.rows(obs, t),
+            t,
+            plan.radii_array,
+            self._ids_array,
+            F,
+            I,
+            J,
+            self._support,
+            law,
+            tau,
+            forces,
+        ):
+            return None
+        # tuple.__new__: the NamedTuple without its keyword-handling constructor.
+        prox = _tuple_new(
+            ArmProximity,
+            (t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]),
+        )
+        return prox, tau, forces
+
     def _query_groups(
         self,
         A: np.ndarray,
@@ -667,6 +721,9 @@ class _SpherePlan:
                 cz + ((sz + vz * dt) - hz),
             ]
         return centers, self.velocities
+
+
+_tuple_new = tuple.__new__
 
 
 def _check_t(t: Any) -> float:

@@ -67,6 +67,44 @@ class StepInfo:
     ee_error: float
 
 
+def step_info(
+    status: Status,
+    distances: np.ndarray,
+    forces: np.ndarray,
+    f_N: np.ndarray,
+    dx_N: np.ndarray,
+    psi: float,
+    emergency: bool,
+    saturated: bool,
+    invalid_state: bool,
+    speed: float,
+    tau: float,
+    x_d: np.ndarray,
+    x: np.ndarray,
+    ee_error: float,
+) -> StepInfo:
+    """``StepInfo(...)`` without the frozen dataclass's per-field ``object.__setattr__``:
+    the same object (every field set, frozen afterwards), built in a third of the time."""
+    info = _new(StepInfo)
+    info.__dict__.update(
+        status=status,
+        distances=distances,
+        forces=forces,
+        f_N=f_N,
+        dx_N=dx_N,
+        psi=psi,
+        emergency=emergency,
+        saturated=saturated,
+        invalid_state=invalid_state,
+        speed=speed,
+        tau=tau,
+        x_d=x_d,
+        x=x,
+        ee_error=ee_error,
+    )
+    return info
+
+
 @dataclass(frozen=True)
 class Command:
     """One period's command: ``tau`` (n,) [N m] for torque control, or ``dq_cmd`` (n,)
@@ -76,6 +114,16 @@ class Command:
     dq_cmd: np.ndarray | None
     q_cmd: np.ndarray | None
     info: StepInfo
+
+
+def torque_command(tau: np.ndarray, info: StepInfo) -> Command:
+    """``Command(tau=tau, dq_cmd=None, q_cmd=None, info=info)``, built as :func:`step_info` is."""
+    cmd = _new(Command)
+    cmd.__dict__.update(tau=tau, dq_cmd=None, q_cmd=None, info=info)
+    return cmd
+
+
+_new = object.__new__
 
 
 class Controller(ABC):

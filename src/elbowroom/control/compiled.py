@@ -25,7 +25,14 @@ import numpy as np
 
 from elbowroom.geometry.compiled import jit, numba_enabled
 
-__all__ = ["dgesvd_lwork", "nullspace_kernel", "repulsion_kernel"]
+__all__ = [
+    "acceleration_kernel",
+    "dgesvd_lwork",
+    "null_acceleration_kernel",
+    "nullspace_kernel",
+    "proximity_repulsion_kernel",
+    "repulsion_kernel",
+]
 
 
 def dgesvd_lwork(m: int, n: int) -> int:
@@ -83,6 +90,53 @@ def _repulsion_kernel() -> Any:
                 tau[i] += v * support[row, i]
 
     return repulse
+
+
+def proximity_repulsion_kernel() -> Any:
+    """:func:`_proximity_repulsion_kernel`, or None without numba (or switched off)."""
+    return _proximity_repulsion_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _proximity_repulsion_kernel() -> Any:
+    """The few-spheres query and the repulsion torque in one call (one dispatch, no glue):
+    :func:`~elbowroom.geometry.compiled.sphere_kernel`, then :func:`repulsion_kernel`
+    on its rows, the very kernels called one after the other."""
+    from elbowroom.geometry.compiled import sphere_kernel
+
+    spheres_few = sphere_kernel()
+    repulse = _repulsion_kernel()
+
+    @jit(
+        "boolean(float64[:, :, ::1], float64[:, :, ::1], float64[::1], float64[::1], "
+        "float64[:, ::1], float64[:, ::1], float64, float64[::1], intp[:, ::1], "
+        "float64[:, ::1], intp[:, ::1], float64[:, :], float64[:, ::1], float64[::1], "
+        "float64[::1], float64[::1])"
+    )
+    def query_repulse(
+        H, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I, J, support, law, tau, forces
+    ):
+        """``spheres_few(...)`` into ``F``, ``I``; then ``repulse`` with
+        ``law = [K, f_max, d_safe, d_lim]`` into ``tau``, ``forces`` (False: not handled)."""
+        if not spheres_few(H, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
+            return False
+        repulse(
+            F[:, 0],
+            F[:, 7:10],
+            F[:, 1:4],
+            I[:, 2],
+            J,
+            support,
+            law[0],
+            law[1],
+            law[2],
+            law[3],
+            tau,
+            forces,
+        )
+        return True
+
+    return query_repulse
 
 
 def nullspace_kernel() -> Any:
@@ -301,3 +355,121 @@ def _acceleration_kernel() -> Any:
             ddq[i] = v + w
 
     return accelerate
+
+
+def null_acceleration_kernel() -> Any:
+    """:func:`_null_acceleration_kernel`, or None without numba (or switched off)."""
+    return _null_acceleration_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _null_acceleration_kernel() -> Any:
+    """:func:`nullspace_kernel` then :func:`acceleration_kernel` in one call (one dispatch):
+    the very kernels, one after the other (None without SciPy's Cython LAPACK table)."""
+    update = _nullspace_kernel()
+    if update is None:
+        return None
+    accelerate = _acceleration_kernel()
+
+    @jit(
+        "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
+        "float64[:, ::1], boolean, float64[:, ::1], float64[:, ::1], float64[:, ::1], "
+        "float64[::1], intc[::1], int8[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1], float64[:], float64[:], float64[:], float64[:], "
+        "float64[:], float64[:], float64, float64[:], float64[:], float64[:, :], "
+        "float64[:, :], float64[:, :], float64[::1], float64, boolean, boolean, "
+        "float64[::1], float64[::1], float64[::1])",
+        cache=False,  # calls the null-space kernel, which holds a C function pointer
+    )
+    def null_accelerate(
+        J,
+        dt,
+        orient,
+        has_orient,
+        eps,
+        lambda_max2,
+        N_prev,
+        has_prev,
+        pinv,
+        N,
+        N_dot,
+        out,
+        ints,
+        jobs,
+        a,
+        s,
+        u,
+        vt,
+        dq,
+        vel_d,
+        acc_d,
+        err,
+        kp,
+        kd,
+        gain,
+        drift,
+        tau_v,
+        M_inv,
+        D_or_Dinv,
+        K,
+        x_N,
+        k_v,
+        first_order,
+        has_spring,
+        ddq,
+        dx_N,
+        f_N,
+    ):
+        """``update(J, ..., vt)``, then (converged) ``accelerate`` on its ``pinv``, ``N``,
+        ``N_dot``; returns LAPACK's ``info`` (nonzero: nothing else done)."""
+        info = update(
+            J,
+            dt,
+            orient,
+            has_orient,
+            eps,
+            lambda_max2,
+            N_prev,
+            has_prev,
+            pinv,
+            N,
+            N_dot,
+            out,
+            ints,
+            jobs,
+            a,
+            s,
+            u,
+            vt,
+        )
+        if info != 0:
+            return info
+        accelerate(
+            J,
+            dq,
+            vel_d,
+            acc_d,
+            err,
+            kp,
+            kd,
+            gain,
+            drift,
+            pinv,
+            N,
+            N_dot,
+            tau_v,
+            M_inv,
+            D_or_Dinv,
+            K,
+            x_N,
+            k_v,
+            first_order,
+            has_spring,
+            dt,
+            ddq,
+            dx_N,
+            f_N,
+        )
+        return 0
+
+    return null_accelerate

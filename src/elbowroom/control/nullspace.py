@@ -113,12 +113,35 @@ class NullSpace:
         self.N = np.ascontiguousarray(N)
         self._has_prev = True
 
-    def _update_compiled(self, J: np.ndarray, dt: float, orient: np.ndarray | None) -> bool:
+    def update_then(
+        self,
+        kernel: Any,
+        J: np.ndarray,
+        dt: float,
+        orient: np.ndarray | None,
+        tail: tuple[Any, ...],
+    ) -> bool:
+        """:meth:`update` by the compiled kernel (r = 1), and in the same call what ``kernel``
+        does after it with the arguments ``tail`` (e.g.
+        :func:`~elbowroom.control.compiled.null_acceleration_kernel`). False (nothing done)
+        without the compiled update or if LAPACK did not converge: then call :meth:`update`."""
+        if self._kernel is None:
+            return False
+        return self._update_compiled(J, dt, orient, kernel, tail)
+
+    def _update_compiled(
+        self,
+        J: np.ndarray,
+        dt: float,
+        orient: np.ndarray | None,
+        kernel: Any = None,
+        tail: tuple[Any, ...] = (),
+    ) -> bool:
         """:meth:`update` by the compiled kernel (r = 1); False if LAPACK did not converge."""
         n, m = self.n, self.m
         pinv, N = np.empty((n, m)), np.empty((1, n))
         a, s, u, vt = self._scratch
-        info = self._kernel(
+        info = (kernel or self._kernel)(
             J,
             float(dt),
             self._no_orient if orient is None else np.ascontiguousarray(orient, dtype=float),
@@ -137,6 +160,7 @@ class NullSpace:
             s,
             u,
             vt,
+            *tail,
         )
         if info != 0:
             return False

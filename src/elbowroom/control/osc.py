@@ -30,8 +30,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.control.base import Command, Controller, Status, StepInfo
-from elbowroom.control.compiled import acceleration_kernel, repulsion_kernel
+from elbowroom.control.base import Command, Controller, Status, StepInfo, step_info, torque_command
+from elbowroom.control.compiled import (
+    acceleration_kernel,
+    null_acceleration_kernel,
+    proximity_repulsion_kernel,
+    repulsion_kernel,
+)
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.emergency import EmergencyState
 from elbowroom.control.nullspace import NullSpace
@@ -106,6 +111,8 @@ class RedundancyController(Controller):
         self.emergency = EmergencyState(opts.emergency, av.d_lim, self.override)
         self.geometry = arm_geometry(robot)
         self._repulse = repulsion_kernel() if compiled_enabled() else None
+        self._query_repulse = proximity_repulsion_kernel() if compiled_enabled() else None
+        self._law = np.array([self.law.K, self.law.f_max, self.law.d_safe, self.law.d_lim])
         self._model = robot.model
         self._data = robot.model.createData()
         self._ee = robot._ee
@@ -209,7 +216,7 @@ class RedundancyController(Controller):
         psi: float,
         saturated: bool,
     ) -> StepInfo:
-        return StepInfo(
+        return step_info(
             status=self._status(),
             distances=distances,
             forces=forces,
@@ -240,6 +247,13 @@ class RedundancyController(Controller):
         if obstacles is None or (isinstance(obstacles, (tuple, list)) and not obstacles):
             self.last_proximity = None
             return self._zero.copy(), _EMPTY, _EMPTY
+        if self._query_repulse is not None and self.repulsion_on:
+            fused = self.geometry.query_repulse(
+                self._data.oMi, obstacles, t, self._query_repulse, self._data.J, self._law
+            )
+            if fused is not None:  # the compiled query and loop below, in one call
+                self.last_proximity = fused[0]
+                return fused[1], fused[0].distance, fused[2]
         prox = self.geometry.query_placements(self._data.oMi, obstacles, t)
         self.last_proximity = prox
         d = prox.distance
@@ -329,6 +343,14 @@ class InverseDynamicsController(RedundancyController):
             type(self)._null_acceleration is InverseDynamicsController._null_acceleration
         )
         self._no_M = np.zeros((self.r, self.r))
+        # The null-space update and the acceleration in one compiled call (r = 1).
+        self._null_accelerate = (
+            null_acceleration_kernel()
+            if self._accelerate is not None
+            and self._plain_null_acceleration
+            and self.nullspace._kernel is not None
+            else None
+        )
 
     def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
@@ -344,11 +366,50 @@ class InverseDynamicsController(RedundancyController):
 
         psi, orient = self._arm_angle(q)
         ns = self.nullspace
-        ns.update(J, dt, orient)
+        if self._null_accelerate is not None:
+            # The same steps in another order (the repulsion and the emergency state do
+            # not read the null space; the gain is this period's): update and
+            # acceleration then run as one compiled call.
+            tau_v, distances, forces = self._repulsion(t, q, obstacles)
+            self.emergency.update(_least(distances), dt)
+            sm = self.selfmotion
+            ddq, dx_N, f_N = np.empty(self.n), np.empty(self.r), np.empty(self.r)
+            if ns.update_then(
+                self._null_accelerate,
+                J,
+                dt,
+                orient,
+                (
+                    dq,
+                    vel_d,
+                    acc_d,
+                    err,
+                    self.kp,
+                    self.kd,
+                    gain,
+                    drift,
+                    tau_v,
+                    self._no_M if sm.M_inv is None else sm.M_inv,
+                    sm.D_inv if sm.first_order else sm.D,
+                    sm.K,
+                    sm.x_N,
+                    sm.k_v,
+                    sm.first_order,
+                    sm.has_spring,
+                    ddq,
+                    dx_N,
+                    f_N,
+                ),
+            ):
+                return self._finish(
+                    q, dq, ddq, tau_v, pose_d, T, err, distances, forces, f_N, dx_N, psi
+                )
+            ns.update(J, dt, orient)  # LAPACK did not converge: the separate path
+        else:
+            ns.update(J, dt, orient)
+            tau_v, distances, forces = self._repulsion(t, q, obstacles)
+            self.emergency.update(_least(distances), dt)
         N = ns.N
-
-        tau_v, distances, forces = self._repulsion(t, q, obstacles)
-        self.emergency.update(_least(distances), dt)
 
         if self._accelerate is not None and self._plain_null_acceleration:
             # The lines below, compiled as one loop (control/compiled.py).
@@ -393,13 +454,31 @@ class InverseDynamicsController(RedundancyController):
             ddq = ns.pinv @ (a_star - drift) + N.T @ self._null_acceleration(
                 q, dq, f_N, dx_N, tau_v, distances
             )
+        return self._finish(q, dq, ddq, tau_v, pose_d, T, err, distances, forces, f_N, dx_N, psi)
+
+    def _finish(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        ddq: np.ndarray,
+        tau_v: np.ndarray,
+        pose_d: np.ndarray,
+        T: np.ndarray,
+        err: np.ndarray,
+        distances: np.ndarray,
+        forces: np.ndarray,
+        f_N: np.ndarray,
+        dx_N: np.ndarray,
+        psi: float,
+    ) -> Command:
+        """The step from ``q''``: torque, clipping, the command and its StepInfo."""
         tau = self._torque(q, dq, ddq, tau_v)
         saturated = False
         if self.options.saturate and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
         info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated)
-        return Command(tau=tau, dq_cmd=None, q_cmd=None, info=info)
+        return torque_command(tau, info)
 
     def _null_acceleration(
         self,
