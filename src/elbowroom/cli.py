@@ -228,8 +228,10 @@ def run(
         bool, typer.Option(help="Write the PNG figures, replay.html and report.html.")
     ] = True,
 ) -> None:
-    """Simulate a scenario (default: the seed's experiment); write metrics, time series,
-    figures, a 3D replay and a report."""
+    """Simulate a scenario (default: the seed's experiment) and write its results.
+
+    Metrics, time series, the seed's Fig. 5-8, a 3D replay and a report go to --out.
+    """
     from elbowroom.report.figures import write_run_figures
     from elbowroom.report.html import scenario_text, write_report
     from elbowroom.report.replay import write_replay
