@@ -155,16 +155,8 @@ class VelocityDamperQP(VelocityController):
         q, dq, valid = self._check_state(q, dq)
         if not valid:
             return self._hold(q)
-        self._q_valid = q
-        if self._q_cmd is None:
-            self._q_cmd = q.copy()
-        dt = self.period
-        pose_d, vel_d, _ = self._next_reference()
-        T, J, _ = self._kinematics(q, None)
+        pose_d, vel_d, T, J, err, psi = self._begin(q)
         rows = self.rows
-        err = self._task_error(pose_d, T)
-        psi, orient = self._arm_angle(q)
-        self.nullspace.update(J, dt, orient)
         N = self.nullspace.N
         v_task = vel_d[rows] + self.kp * err[rows]
         n, m = self.n, self.m
@@ -209,8 +201,5 @@ class VelocityDamperQP(VelocityController):
             self.qp_failures += 1
             dq_cmd = self.nullspace.pinv @ v_task
         dq_cmd = np.clip(dq_cmd, -lim, lim)
-        q_cmd = np.clip(self._q_cmd + dq_cmd * dt, self._q_lo, self._q_hi)
-        self._q_cmd = q_cmd
-        f_N = np.zeros(self.r)
-        info = self._info(pose_d, T, err, distances, forces, f_N, N @ dq, psi, False)
-        return Command(tau=None, dq_cmd=dq_cmd, q_cmd=q_cmd.copy(), info=info)
+        info = self._info(pose_d, T, err, distances, forces, np.zeros(self.r), N @ dq, psi, False)
+        return self._command(dq_cmd, info)

@@ -93,25 +93,41 @@ class VelocityController(RedundancyController):
         self._dx_N_cmd = v
         return v
 
-    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
-        q, dq, valid = self._check_state(q, dq)
-        if not valid or not math.isfinite(float(q.sum())):
-            return self._hold(q)
+    def _begin(
+        self, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray, float]:
+        """Shared opening of a velocity-level step, after the state check.
+
+        Returns ``(pose_d, vel_d, T_ee, J, err, psi)``; the null space is updated.
+        """
         self._q_valid = q
         if self._q_cmd is None:
             self._q_cmd = q.copy()
-        dt = self.period
         pose_d, vel_d, _ = self._next_reference()
         T, J, _ = self._kinematics(q, None)
-        rows = self.rows
         err = self._task_error(pose_d, T)
         psi, orient = self._arm_angle(q)
+        self.nullspace.update(J, self.period, orient)
+        return pose_d, vel_d, T, J, err, psi
+
+    def _command(self, dq_cmd: np.ndarray, info: Any) -> Command:
+        """Integrate the position command by one period (within the joint limits)."""
+        assert self._q_cmd is not None
+        q_cmd = np.clip(self._q_cmd + dq_cmd * self.period, self._q_lo, self._q_hi)
+        self._q_cmd = q_cmd
+        return Command(tau=None, dq_cmd=dq_cmd, q_cmd=q_cmd.copy(), info=info)
+
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+        q, dq, valid = self._check_state(q, dq)
+        if not valid:
+            return self._hold(q)
+        pose_d, vel_d, T, _, err, psi = self._begin(q)
+        rows = self.rows
         ns = self.nullspace
-        ns.update(J, dt, orient)
         N = ns.N
         tau_v, distances, forces = self._repulsion(t, q, obstacles)
         f_N = N @ tau_v
-        self.emergency.update(_least(distances), dt)
+        self.emergency.update(_least(distances), self.period)
         v_task = vel_d[rows] + self.emergency.gain * self.kp * err[rows]
         dx_N = self._self_motion(f_N)
         dq_cmd = ns.pinv @ v_task + N.T @ dx_N
@@ -122,10 +138,8 @@ class VelocityController(RedundancyController):
         if self.options.saturate and excess > 1.0:
             dq_cmd = dq_cmd / excess  # scale uniformly: keeps the direction of motion
             saturated = True
-        q_cmd = np.clip(self._q_cmd + dq_cmd * dt, self._q_lo, self._q_hi)
-        self._q_cmd = q_cmd
         info = self._info(pose_d, T, err, distances, forces, f_N, N @ dq, psi, saturated)
-        return Command(tau=None, dq_cmd=dq_cmd, q_cmd=q_cmd.copy(), info=info)
+        return self._command(dq_cmd, info)
 
     def _hold(self, q: np.ndarray) -> Command:
         """Invalid state: zero velocity, hold the last position command."""
