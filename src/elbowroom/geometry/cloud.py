@@ -91,19 +91,25 @@ def _reach_radius(U: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 def _refine(
     smp: _Samples, pts: np.ndarray, tree: object, U: np.ndarray, rows: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tighten ``U`` (k,) with nearest-point queries from the samples ``rows``.
 
     One tree call, bounded by the largest ``sqrt(U^2 + (h/2)^2)`` of the rows.
-    Returns the new bounds and which segments found a point within their bound.
+    Returns the new bounds, which segments found a point within their bound, and
+    a lower bound (k,) on each segment's distance to the cloud: every point of a
+    segment is within ``h/2`` of one of its samples, so its distance is at least
+    the least sample distance minus ``h/2`` (``inf`` for segments not queried).
     """
     U = U.copy()
     hit = np.zeros(U.size, dtype=bool)
+    lower = np.full(U.size, np.inf)
     if rows.size == 0:
-        return U, hit
+        return U, hit, lower
     seg = smp.seg[rows]
     bound = float(_reach_radius(U[seg], smp.h[seg]).max())
     dd, idx = tree.query(smp.S[rows], k=1, distance_upper_bound=bound)  # type: ignore[attr-defined]
+    np.minimum.at(lower, seg, np.where(np.isfinite(dd), dd, bound))
+    lower = np.maximum(lower - 0.5 * smp.h - 1e-12, 0.0)
     found = np.flatnonzero(np.isfinite(dd))
     if found.size:
         r = rows[found]
@@ -115,7 +121,7 @@ def _refine(
         np.minimum.at(near, smp.seg[r], d)
         hit = near <= U * (1.0 + 1e-9) + 1e-12
         U = np.minimum(U, near)
-    return U, hit
+    return U, hit, lower
 
 
 def _candidates(
@@ -151,7 +157,7 @@ def segments_to_cloud(
     D = B - A
     smp = _Samples(A, D, spacing)
     every = np.arange(smp.seg.size)
-    U, _ = _refine(smp, pts, tree, _subset_bound(A, D, pts), every)
+    U, _, _ = _refine(smp, pts, tree, _subset_bound(A, D, pts), every)
     cand, cseg, foot, dist = _candidates(smp, pts, tree, U, every)
     bounds = np.searchsorted(cseg, np.arange(k + 1))
     out_d = np.empty(k)
@@ -192,14 +198,13 @@ def capsules_to_cloud_min(
     # A capsule can only win with points closer than G + r_c to its axis.
     reach = np.minimum(U0, G + radius)
     hopeful = np.flatnonzero((reach >= 0.0)[smp.seg])
-    U, hit = _refine(smp, pts, tree, np.maximum(reach, 0.0), hopeful)
+    U, hit, lower = _refine(smp, pts, tree, np.maximum(reach, 0.0), hopeful)
     if hit.any():
         G = min(G, float((U[hit] - radius[hit]).min()))
     reach = np.minimum(U, G + radius)
-    # Every capsule that can still win keeps its candidates: a sample query that
-    # found no point within the segment's bound only proves the point is farther
-    # than the bound from that sample, not from the segment (so no "hit" filter).
-    alive = np.flatnonzero((reach >= 0.0)[smp.seg])
+    # A capsule can still win only if its lower bound allows it (lower - r <= G);
+    # "no point within the bound from a sample" is not enough to drop it.
+    alive = np.flatnonzero(((reach >= 0.0) & (lower - radius <= G + 1e-12))[smp.seg])
     cand, cseg, foot, dist = _candidates(smp, pts, tree, reach, alive)
     if cand.size == 0:  # cannot happen for exact bounds; stay safe on rounding
         return segments_to_cloud_fallback(A, B, radius, cloud)
@@ -208,13 +213,16 @@ def capsules_to_cloud_min(
     return float(sd[j]), int(cseg[j]), int(cand[j]), foot[j].copy()
 
 
-def segments_to_cloud_fallback(A: np.ndarray, B: np.ndarray, radius: np.ndarray,
-                               cloud: PointCloud) -> tuple[float, int, int, np.ndarray]:
+def segments_to_cloud_fallback(
+    A: np.ndarray, B: np.ndarray, radius: np.ndarray, cloud: PointCloud
+) -> tuple[float, int, int, np.ndarray]:
     """Exact brute force over every point (the slow path, for degenerate bound cases)."""
     pts = cloud.points
     best = (math.inf, -1, -1, np.full(3, np.nan))
     for c in range(A.shape[0]):
-        _, f = point_segment(pts, np.broadcast_to(A[c], pts.shape), np.broadcast_to(B[c], pts.shape))
+        _, f = point_segment(
+            pts, np.broadcast_to(A[c], pts.shape), np.broadcast_to(B[c], pts.shape)
+        )
         e = pts - f
         d = np.sqrt(dot(e, e)) - radius[c]
         i = int(np.argmin(d))
