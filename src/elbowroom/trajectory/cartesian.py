@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 #: Path length [m] given to one radian of pure rotation.
 ROTATION_SCALE = 0.1
+_tuple_new = tuple.__new__
 _JOIN_TOL = 1e-9
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
@@ -91,6 +92,17 @@ class Segment:
         self._turns = bool(np.any(self.phi))  # False: R(sigma) = R0 (Exp(0) = I exactly)
         self._pose0 = np.eye(4)  # R0 and the last row, copied and completed per sample
         self._pose0[:3, :3] = R0
+        # R(sigma) = R0 + sin(th) R0 K + (1 - cos(th)) R0 K^2, th = sigma |phi|, K = [phi/|phi|]x
+        # (Rodrigues' formula multiplied out): nine floats per sample, no numpy call.
+        angle = float(np.linalg.norm(self.phi))
+        K = np.zeros((3, 3))
+        if angle > 0.0:
+            a = self.phi / angle
+            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        self._angle = angle
+        self._R0_floats: tuple[float, ...] = tuple(R0.reshape(-1).tolist())
+        self._R0K: list[float] = (R0 @ K).reshape(-1).tolist()
+        self._R0K2: list[float] = (R0 @ (K @ K)).reshape(-1).tolist()
         self.length = length
         turn = float(np.linalg.norm(self.phi))
         self.lam = length if length > 1e-12 else ROTATION_SCALE * turn
@@ -230,7 +242,7 @@ class CartesianRun(Trajectory):
         return 6
 
     def _at(self, t: float) -> Sample:
-        # The per-period path: plain floats but for the rotation (same numbers as _eval).
+        # The per-period path in plain floats: _eval's numbers to rounding, one array.
         T, L = self._T, self.total
         p, dp, ddp = self.law.scalar(t / T)
         s = L * p
@@ -243,23 +255,37 @@ class CartesianRun(Trajectory):
         sd, sdd = L * dp / (T * seg.lam), L * ddp / (T * T * seg.lam)
         (px, py, pz), (ax, ay, az), (bx, by, bz) = seg.position_floats(sigma)
         wx, wy, wz = seg._omega
-        pose = seg._pose0.copy()
-        if seg._turns:
-            pose[:3, :3] = seg.R0 @ pin.exp3(sigma * seg.phi)
-        pose[:3, 3] = (px, py, pz)
         sd2 = sd * sd
-        vel = np.array((ax * sd, ay * sd, az * sd, wx * sd, wy * sd, wz * sd))
-        acc = np.array(
-            (
-                bx * sd2 + ax * sdd,
-                by * sd2 + ay * sdd,
-                bz * sd2 + az * sdd,
-                wx * sdd,
-                wy * sdd,
-                wz * sdd,
+        rot: tuple[float, ...]
+        if seg._turns:
+            th = sigma * seg._angle
+            sn, vc = math.sin(th), 1.0 - math.cos(th)
+            R, A, B = seg._R0_floats, seg._R0K, seg._R0K2
+            rot = (
+                R[0] + sn * A[0] + vc * B[0],
+                R[1] + sn * A[1] + vc * B[1],
+                R[2] + sn * A[2] + vc * B[2],
+                R[3] + sn * A[3] + vc * B[3],
+                R[4] + sn * A[4] + vc * B[4],
+                R[5] + sn * A[5] + vc * B[5],
+                R[6] + sn * A[6] + vc * B[6],
+                R[7] + sn * A[7] + vc * B[7],
+                R[8] + sn * A[8] + vc * B[8],
             )
-        )
-        return Sample(pose, vel, acc)
+        else:
+            rot = seg._R0_floats
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+        # One buffer: pose (16), velocity (6), acceleration (6); the sample's arrays view it.
+        buf = np.array(
+            (
+                r00, r01, r02, px, r10, r11, r12, py, r20, r21, r22, pz, 0.0, 0.0, 0.0, 1.0,
+                ax * sd, ay * sd, az * sd, wx * sd, wy * sd, wz * sd,
+                bx * sd2 + ax * sdd, by * sd2 + ay * sdd, bz * sd2 + az * sdd,
+                wx * sdd, wy * sdd, wz * sdd,
+            )
+        )  # fmt: skip
+        pose, vel, acc = buf[:16].reshape(4, 4), buf[16:22], buf[22:]
+        return _tuple_new(Sample, (pose, vel, acc))
 
     def _eval(self, t: np.ndarray) -> Sample:
         T, L = self._T, self.total
