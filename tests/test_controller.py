@@ -166,6 +166,7 @@ def test_first_order_self_motion_time_constant(seed7: er.Robot) -> None:
         return (tau_v if on else np.zeros(7)), np.array([0.02]), np.array([1.0 if on else 0.0])
 
     ctl._repulsion = repulsion  # type: ignore[method-assign]
+    ctl._fused = None  # the fused step computes the repulsion inside: off for the replaced term
     log = simulate(seed7, ctl, Q0, 1000)
     x = log["dx_N"][:, 0]
     f = log["f_N"][:, 0]

@@ -314,8 +314,13 @@ def test_step_outputs_are_pinned(
         if expected.dtype == bool or np.issubdtype(expected.dtype, np.integer):
             np.testing.assert_array_equal(actual, expected, err_msg=f"{name}: {key}")
         else:
+            # 1e-12 of the field's own scale: the compiled step factors J by QR where the
+            # numpy one uses the SVD (both backward stable), so a small entry of a large
+            # vector differs by rounding relative to the vector, not to itself.
+            finite = expected[np.isfinite(expected)]
+            scale = max(1.0, float(np.abs(finite).max())) if finite.size else 1.0
             np.testing.assert_allclose(
-                actual, expected, rtol=1e-12, atol=1e-12, err_msg=f"{name}: {key}"
+                actual, expected, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{name}: {key}"
             )
 
 

@@ -475,6 +475,20 @@ class ArmGeometry:
             t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
         )
 
+    def sphere_plan(self, obstacles: Any) -> _SpherePlan | None:
+        """The compiled kernel's sphere rows of a spheres-only :class:`ObstacleSet` (built
+        once per set); None without the compiled kernel, without capsules, or for any
+        other obstacles."""
+        if type(obstacles) is not ObstacleSet or self._kernel is None or not self.k:
+            return None
+        m = len(obstacles)
+        if m == 0 or obstacles.spheres.size != m:
+            return None
+        plan = self._plans.get(obstacles)
+        if plan is None:
+            plan = self._plans[obstacles] = _SpherePlan(self, obstacles)
+        return plan
+
     def query_repulse(
         self, oMi: Any, obstacles: Any, t: float, kernel: Any, J: Any, law: np.ndarray
     ) -> tuple[ArmProximity, np.ndarray, np.ndarray] | None:

@@ -50,7 +50,8 @@ class NullSpace:
         self.N = np.zeros((self.r, n))
         self.N_dot = np.zeros((self.r, n))
         self.pinv = np.zeros((n, m))
-        self.sigma_min = 0.0
+        self._sigma_min = 0.0
+        self._J_factored: np.ndarray | None = None
         self.damping2 = 0.0
         self._has_prev = False
         self._lwork = dgesvd_lwork(m, n)
@@ -68,6 +69,33 @@ class NullSpace:
             self._jobs = np.frombuffer(b"AA", dtype=np.int8).copy()
             self._scratch = (np.empty(m * n), np.empty(m), np.empty(m * m), np.empty(n * n))
             self._no_orient = np.zeros(n)
+
+    @property
+    def sigma_min(self) -> float:
+        """The smallest singular value of the last factored ``J`` (computed on demand
+        after an update that did not need it, see :meth:`set_factored`)."""
+        if self._J_factored is not None:
+            s = _gesvd(self._J_factored, compute_uv=0, lwork=self._lwork)[1]
+            self._sigma_min = float(s[-1])
+            self._J_factored = None
+        return self._sigma_min
+
+    @sigma_min.setter
+    def sigma_min(self, value: float) -> None:
+        self._sigma_min = float(value)
+        self._J_factored = None
+
+    def set_factored(self, sigma_min: float, damping2: float, J: np.ndarray) -> None:
+        """Record an update made elsewhere (the fused step): ``sigma_min`` NaN when it was
+        not computed (no damping was needed), then :attr:`sigma_min` factors ``J`` (m, n)
+        on demand."""
+        self.damping2 = damping2
+        self._has_prev = True
+        if sigma_min == sigma_min:  # not NaN
+            self.sigma_min = sigma_min
+        else:
+            self._sigma_min = 0.0
+            self._J_factored = J
 
     def reset(self) -> None:
         """Forget the previous basis (the next update starts a new continuous sequence)."""

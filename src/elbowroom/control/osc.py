@@ -39,11 +39,13 @@ from elbowroom.control.compiled import (
 )
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.emergency import EmergencyState
+from elbowroom.control.fused import FusedStep
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.control.selfmotion import SelfMotionFilter
 from elbowroom.errors import InputError
 from elbowroom.geometry.compiled import numba_enabled as compiled_enabled
+from elbowroom.proximity import ArmProximity
 from elbowroom.robot.armangle import arm_angle_from_points
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -53,6 +55,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_OBSTACLES: tuple[()] = ()
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
+_tuple_new = tuple.__new__
 
 
 def _least(distances: np.ndarray) -> float:
@@ -122,8 +125,8 @@ class RedundancyController(Controller):
         self._zero = np.zeros(self.n)
         self._err = np.empty(6)
         self._friction = bool(np.any(robot.viscous) or np.any(robot.coulomb))
-        #: the last step's obstacle query (an ArmProximity), None without obstacles
-        self.last_proximity: Any = None
+        self._last_proximity: Any = None
+        self._last_rows: Any = None  # (t, F, I) of a fused step, made an ArmProximity on demand
         self.reset(None)
 
     # ---------------------------------------------------------------- lifecycle
@@ -135,6 +138,35 @@ class RedundancyController(Controller):
         self.selfmotion.reset()
         self._k = 0
         self._q_valid = None if q0 is None else self.robot.check_q(q0, "q0").copy()
+
+    @property
+    def last_proximity(self) -> Any:
+        """The last step's obstacle query (an :class:`~elbowroom.proximity.ArmProximity`),
+        None without obstacles."""
+        rows = self._last_rows
+        if rows is not None:
+            t, F, I = rows
+            self._last_proximity = _tuple_new(
+                ArmProximity,
+                (
+                    t,
+                    F[:, 0],
+                    F[:, 1:4],
+                    F[:, 4:7],
+                    F[:, 7:10],
+                    I[:, 1],
+                    I[:, 0],
+                    I[:, 2],
+                    F[:, 10:13],
+                ),
+            )
+            self._last_rows = None
+        return self._last_proximity
+
+    @last_proximity.setter
+    def last_proximity(self, value: Any) -> None:
+        self._last_proximity = value
+        self._last_rows = None
 
     @property
     def finished(self) -> bool:
@@ -215,6 +247,7 @@ class RedundancyController(Controller):
         dx_N: np.ndarray,
         psi: float,
         saturated: bool,
+        ee_error: float | None = None,
     ) -> StepInfo:
         return step_info(
             status=self._status(),
@@ -230,7 +263,7 @@ class RedundancyController(Controller):
             tau=self.override.tau,
             x_d=ref_pose,
             x=T,
-            ee_error=math.sqrt(float(err[:3] @ err[:3])),
+            ee_error=math.sqrt(float(err[:3] @ err[:3])) if ee_error is None else ee_error,
         )
 
     # ------------------------------------------------------------------ helpers
@@ -351,6 +384,9 @@ class InverseDynamicsController(RedundancyController):
             and self.nullspace._kernel is not None
             else None
         )
+        # The whole step to q'' as one compiled call (control/fused.py), from the second
+        # period on (the first orients the null space): None where it does not apply.
+        self._fused = FusedStep.build(self) if self._null_accelerate is not None else None
 
     def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
@@ -359,10 +395,14 @@ class InverseDynamicsController(RedundancyController):
         self._q_valid = q
         dt = self.period
         pose_d, vel_d, acc_d = self._next_reference()
+        gain = self.emergency.gain  # this period's, before the emergency state moves on
+        if self._fused is not None and self._k > 1:
+            done = self._fused_step(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+            if done is not None:
+                return done
         T, J, drift = self._kinematics(q, dq)
         assert drift is not None
         err = self._task_error(pose_d, T)
-        gain = self.emergency.gain  # this period's, before the emergency state moves on
 
         psi, orient = self._arm_angle(q)
         ns = self.nullspace
@@ -456,6 +496,49 @@ class InverseDynamicsController(RedundancyController):
             )
         return self._finish(q, dq, ddq, tau_v, pose_d, T, err, distances, forces, f_N, dx_N, psi)
 
+    def _fused_step(
+        self,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        pose_d: np.ndarray,
+        vel_d: np.ndarray,
+        acc_d: np.ndarray,
+        obstacles: Any,
+        gain: float,
+    ) -> Command | None:
+        """The step by :class:`~elbowroom.control.fused.FusedStep` (None: not handled, run
+        the steps above; nothing has changed)."""
+        assert self._fused is not None
+        res = self._fused.run(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+        if res is None:
+            return None
+        R, I, k = res
+        n = self.n
+        b = 2 * n + 28
+        F = R[b + k : b + 14 * k].reshape(k, 13)
+        distances = F[:, 0]
+        if k:
+            self._last_rows = (t, F, I)
+        else:
+            self.last_proximity = None
+        self.emergency.update(_least(distances), self.period)
+        return self._finish(
+            q,
+            dq,
+            R[:n],
+            R[n : 2 * n],
+            pose_d,
+            R[2 * n + 2 : 2 * n + 18].reshape(4, 4),
+            R[2 * n + 18 : 2 * n + 24],
+            distances,
+            R[b : b + k],
+            R[2 * n + 1 : 2 * n + 2],
+            R[2 * n : 2 * n + 1],
+            float(R[2 * n + 24]),
+            float(R[2 * n + 27]),
+        )
+
     def _finish(
         self,
         q: np.ndarray,
@@ -470,14 +553,16 @@ class InverseDynamicsController(RedundancyController):
         f_N: np.ndarray,
         dx_N: np.ndarray,
         psi: float,
+        ee_error: float | None = None,
     ) -> Command:
-        """The step from ``q''``: torque, clipping, the command and its StepInfo."""
+        """The step from ``q''``: torque, clipping, the command and its StepInfo
+        (``ee_error``: ``|e_p|`` when known, else computed from ``err``)."""
         tau = self._torque(q, dq, ddq, tau_v)
         saturated = False
         if self.options.saturate and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
-        info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated)
+        info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated, ee_error)
         return torque_command(tau, info)
 
     def _null_acceleration(
