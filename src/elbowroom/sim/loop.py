@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from elbowroom.control.base import Status
 from elbowroom.errors import InputError
 from elbowroom.sim.log import STATUS_CODES, SimLog
 from elbowroom.sim.plant import Plant, VelocityCommand
@@ -211,6 +212,9 @@ def simulate(
     done = 0
     wall0 = time.perf_counter()
     perf = time.perf_counter
+    velocity_mode = controller.mode == "velocity"
+    codes = {status: STATUS_CODES.get(status.value, -1) for status in Status}
+    delay = options.delay
     try:
         if bar is not None:
             bar.start()
@@ -229,7 +233,7 @@ def simulate(
             cmd = controller.step(t, qm, dqm, seen)
             elapsed = perf() - c0
             info = cmd.info
-            if controller.mode == "velocity":
+            if velocity_mode:
                 if cmd.dq_cmd is None or cmd.q_cmd is None:
                     raise InputError(
                         "command", cmd, "a velocity-mode controller must set dq_cmd and q_cmd"
@@ -239,7 +243,7 @@ def simulate(
                 if cmd.tau is None:
                     raise InputError("command", cmd, "a torque-mode controller must set tau")
                 u = cmd.tau
-            if options.delay:
+            if delay:
                 pending.append(u)
                 u = pending.popleft() if len(pending) > options.delay else hold
             applied = plant.step(u, period)
@@ -267,7 +271,7 @@ def simulate(
             log.finished[k] = controller.finished
             log.speed[k] = info.speed
             log.traj_time[k] = info.tau
-            log.status[k] = STATUS_CODES.get(info.status.value, -1)
+            log.status[k] = codes.get(info.status, -1)
             log.contacts[k] = len(plant.contacts())
             log.step_time[k] = elapsed
             done = k + 1
@@ -309,6 +313,9 @@ def _size_controller_columns(log: SimLog, info: Any) -> SimLog:
 
 def _put(column: np.ndarray, k: int, values: Any, fill: float) -> None:
     """Write ``values`` into row ``k``; a different length is cut or padded with ``fill``."""
+    if type(values) is np.ndarray and values.shape == column.shape[1:]:
+        column[k] = values  # the common case, first: one assignment
+        return
     v = np.asarray(values, dtype=float).ravel()
     width = column.shape[1]
     if v.size == width:

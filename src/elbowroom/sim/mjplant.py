@@ -15,6 +15,7 @@ Extra friction (:class:`~elbowroom.sim.plant.Friction`) is added to
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -104,6 +105,7 @@ class MujocoPlant(Plant):
         self._dt = -1.0
         self._contacts: tuple[Contact, ...] = ()
         self._warn = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._views()
 
     def _reset(self, q: np.ndarray, dq: np.ndarray) -> None:
         mj = self._mj
@@ -114,16 +116,32 @@ class MujocoPlant(Plant):
             self.data.mocap_pos[k] = o.position(0.0)
         mj.mj_forward(self.model, self.data)
         self._contacts = ()
+        self._views()
+
+    def _views(self) -> None:
+        """Views of ``data`` read and written every period (each attribute access of the
+        bindings builds a new array), and plain slices where the joints are contiguous."""
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._bad_qacc = d.warning[self._warn]
+        self._mocap_pos = d.mocap_pos
+
+        def span(idx: np.ndarray) -> slice | np.ndarray:
+            lo = int(idx[0]) if idx.size else 0
+            same = idx.size and np.array_equal(idx, np.arange(lo, lo + idx.size))
+            return slice(lo, lo + idx.size) if same else idx
+
+        self._qs, self._vs, self._as = span(self._qadr), span(self._vadr), span(self._act)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.data.qpos[self._qadr].copy(), self.data.qvel[self._vadr].copy()
+        return self._qpos[self._qs].copy(), self._qvel[self._vs].copy()
 
     def _peek(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.data.qpos[self._qadr], self.data.qvel[self._vadr]
+        return self._qpos[self._qs], self._qvel[self._vs]
 
     def move_obstacles(self, t: float) -> None:
         for k, o in self._moving:
-            self.data.mocap_pos[k] = o.position(t)
+            self._mocap_pos[k] = o.position(t)
 
     def _advance(self, tau: np.ndarray, h: float, substep: int) -> None:
         if h != self._dt:
@@ -132,10 +150,11 @@ class MujocoPlant(Plant):
         d = self.data
         if substep == 0:
             self._contacts = ()
-        d.ctrl[self._act] = tau
-        before = d.warning[self._warn].number
+        self._ctrl[self._as] = tau
+        warning = self._bad_qacc
+        before = warning.number
         self._mj.mj_step(self.model, d)
-        if d.warning[self._warn].number != before or not np.all(np.isfinite(d.qvel)):
+        if warning.number != before or not math.isfinite(sum(self._qvel.tolist())):
             raise SimulationError(
                 f"MuJoCo reported an unstable simulation at t = {self.time:.4f} s "
                 "(bad accelerations); lower the timestep or use more substeps"

@@ -217,6 +217,7 @@ class Plant(ABC):
         self.servo_damping = float(servo_damping)
         self.time = 0.0
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
+        self._tau_max_list: list[float] = self._tau_max.tolist()
         self._nominal = robot.model
         self._nominal_data = robot.model.createData()
         w = 2.0 * math.pi * self.servo_hz
@@ -276,9 +277,15 @@ class Plant(ABC):
         tau = np.asarray(u, dtype=float)
         if tau.shape != (self.n,):
             raise InputError("tau", u, f"expected a torque of shape ({self.n},) [N m]")
-        if not np.all(np.isfinite(tau)):
+        # Checked and clipped as floats (7 numbers: cheaper than numpy's reductions); the
+        # clip copies, so the caller's array is never changed.
+        values = tau.tolist()
+        if not math.isfinite(sum(values)):
             raise SimulationError(f"torque command is not finite at t = {self.time:.4f} s: {tau}")
-        tau = np.clip(tau, -self._tau_max, self._tau_max)
+        for v, lim in zip(values, self._tau_max_list, strict=True):
+            if v > lim or -v > lim:
+                tau = np.clip(tau, -self._tau_max, self._tau_max)
+                break
         for i in range(self.substeps):
             self._advance(tau, h, i)
         self.time += dt
