@@ -6,6 +6,9 @@ baseline / elbowroom (how many times faster). Figures:
 - ``capsules_vs_spheres_7x10``: the batched kernel, 7 link capsules (the
   Panda's) against 10 spheres, closest points and normals included; baseline:
   a loop over the 70 pairs with a plain numpy point-segment formula.
+  ``elbowroom_us`` is the default path (``path``: ``compiled`` with numba, else
+  ``numpy``); ``compiled_us`` and ``numpy_us`` are the two paths, each with its
+  ratio (``compiled_us`` null without numba).
 - ``arm_query_10_spheres``: the whole arm query (forward kinematics, 2 of the
   10 spheres moving) through a prebuilt ObstacleSet, and ``Robot.proximity``
   (a list in, one result object per obstacle out).
@@ -44,6 +47,7 @@ from elbowroom.control.potential import RepulsiveLaw, repulsion
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere, distance
 from elbowroom.geometry.batch import capsules_vs_spheres
 from elbowroom.geometry.cloud import segments_to_cloud
+from elbowroom.geometry.compiled import compiled_kernels, numba_enabled
 from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet
 from elbowroom.proximity import arm_geometry
 
@@ -131,9 +135,25 @@ def main() -> None:
     R = rng.uniform(0.03, 0.1, 10)
     inv = geo._inv_len2  # constant per arm
     rsum = r[:, None] + R  # constant per arm and obstacle set (ArmGeometry caches it)
+
+    def spheres_7x10() -> object:
+        return capsules_vs_spheres(A, B, r, C, R, inv, rsum)
+
+    base = median_us(lambda: naive_capsules_spheres(A, B, r, C, R), batches=9, per_batch=20)
+    with compiled_kernels(False):
+        numpy_us = median_us(spheres_7x10, per_batch=500)
+    compiled_us = None
+    if numba_enabled():
+        compiled_us = median_us(spheres_7x10, per_batch=2000)
+    mine = numpy_us if compiled_us is None else compiled_us
     out["capsules_vs_spheres_7x10"] = entry(
-        median_us(lambda: capsules_vs_spheres(A, B, r, C, R, inv, rsum), per_batch=500),
-        median_us(lambda: naive_capsules_spheres(A, B, r, C, R), batches=9, per_batch=20),
+        mine,
+        base,
+        path="numpy" if compiled_us is None else "compiled",
+        compiled_us=None if compiled_us is None else round(compiled_us, 2),
+        compiled_ratio=None if compiled_us is None else round(base / compiled_us, 1),
+        numpy_us=round(numpy_us, 2),
+        numpy_ratio=round(base / numpy_us, 1),
     )
     spheres = [
         Obstacle(Sphere(c, rr), ConstantVelocity([0.1, 0.0, 0.0]) if i < 2 else None)

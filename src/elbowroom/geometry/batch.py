@@ -2,9 +2,10 @@
 
 The arm-vs-spheres query is the controller's hot path (SPEC §4: one query per
 1 ms period). Every numpy call costs about a microsecond here whatever its
-size, so :func:`capsules_vs_spheres` is a short, fixed sequence of
-whole-array operations with no Python loop over pairs, and only the winning
-capsule of each sphere gets its witness points.
+size, so the numpy path of :func:`capsules_vs_spheres` is a short, fixed
+sequence of whole-array operations with no Python loop over pairs, and only the
+winning capsule of each sphere gets its witness points; with numba a compiled
+kernel (:mod:`elbowroom.geometry.compiled`) does the same arithmetic in one call.
 
 The ``*_table`` kernels give every (capsule, obstacle) pair: ``distance``
 (k, m) [m], the point on the capsule, the point on the obstacle and the unit
@@ -19,6 +20,11 @@ import numpy as np
 
 from elbowroom.geometry.closest import perpendicular, segment_box, vecdot
 from elbowroom.geometry.cloud import DEFAULT_SPACING, segments_to_cloud
+from elbowroom.geometry.compiled import (
+    _build_batch_sphere_kernel,
+    _numba_imports,
+    batch_sphere_kernel,
+)
 from elbowroom.geometry.distance import capsules_distance, core_normal
 from elbowroom.geometry.shapes import PointCloud
 
@@ -50,6 +56,8 @@ def capsules_vs_spheres(
     radii: np.ndarray,
     inv_len2: np.ndarray | None = None,
     radius_sum: np.ndarray | None = None,
+    *,
+    compiled: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """For each sphere, the nearest of ``k`` capsules.
 
@@ -58,32 +66,91 @@ def capsules_vs_spheres(
     ``s = clamp((C - A).(B - A) / |B - A|^2, 0, 1)`` and foot ``F = A + s (B - A)``:
     ``d = |C - F| - r_c - R_j`` (exact, negative when overlapping).
 
+    With numba (:func:`~elbowroom.geometry.compiled.numba_enabled`, read at every
+    call) a compiled kernel gives the numpy path's numbers bit for bit (the same
+    operations in the same order; :mod:`elbowroom.geometry.compiled`) in a few
+    microseconds, its three (m, 3) arrays being the rows of one (3, m, 3) block.
+    The numpy path runs when it is off, and for what the kernel leaves to it: a
+    centre within 1e-12 m of its nearest capsule's segment, a NaN distance, arguments
+    other than float64 ndarrays of exactly the shapes above (k, m > 0).
+
     Args:
         inv_len2: ``1 / |B - A|^2`` (k,) if known (constant for link capsules;
             see :func:`inverse_lengths2`).
         radius_sum: ``radius[:, None] + radii`` (k, m) if known (constant for a
             given arm and obstacle set).
+        compiled: True or False to use the compiled kernel (when numba imports) or
+            not, whatever the switch says; None: as the switch says.
 
     Returns:
         ``distance`` (m,) [m]; point on the capsule (m, 3) [m]; point on the
         sphere (m, 3) [m]; unit normal from the sphere toward the capsule (m, 3);
-        index of the nearest capsule (m,). A centre exactly on a capsule's axis
-        gets a normal orthogonal to that axis.
+        index of the nearest capsule (m,), the first of equal minima. A centre
+        exactly on a capsule's axis gets a normal orthogonal to that axis.
     """
     if inv_len2 is None:
         inv_len2 = inverse_lengths2(A, B)
+    if compiled is None:
+        kernel = batch_sphere_kernel()
+    else:
+        kernel = _build_batch_sphere_kernel() if compiled and _numba_imports() else None
+    nd = np.ndarray
+    if (
+        kernel is not None
+        and type(A) is nd
+        and type(B) is nd
+        and type(radius) is nd
+        and type(centers) is nd
+        and type(radii) is nd
+        and type(inv_len2) is nd
+        and (radius_sum is None or type(radius_sum) is nd)
+        and centers.ndim == 2
+    ):
+        m = centers.shape[0]
+        d = np.empty(m)
+        P = np.empty((3, m, 3))
+        index = np.empty(m, dtype=np.intp)
+        have = radius_sum is not None
+        try:
+            ok = kernel(A, B, radius, centers, radii, inv_len2, radius_sum if have else _NO_RSUM, have, d, P, index)  # fmt: skip
+        except Exception:  # arguments numba does not take (dtype, rank, byte order): numpy's rules
+            ok = False
+        if ok:
+            return d, P[0], P[1], P[2], index
+    return _capsules_vs_spheres_numpy(A, B, radius, centers, radii, inv_len2, radius_sum)
+
+
+_NO_RSUM = np.empty((0, 0))
+_NO_RSUM.flags.writeable = False
+
+
+def _capsules_vs_spheres_numpy(
+    A: np.ndarray,
+    B: np.ndarray,
+    radius: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    inv_len2: np.ndarray,
+    radius_sum: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`capsules_vs_spheres` in numpy, the pairs laid out (m, k), sphere-major:
+    the capsule arrays broadcast as they are (fewer, cheaper numpy calls) and each
+    sphere's row is contiguous. The numbers are those of the (k, m) layout."""
     if radius_sum is None:
-        radius_sum = radius[:, None] + radii
-    m = centers.shape[0]
+        rs = radii[:, None] + radius  # (m, k)
+    else:  # (k, m), transposed; 1-D or scalar: per sphere, as it broadcast against (k, m)
+        rs = np.asarray(radius_sum)
+        rs = rs.T if rs.ndim == 2 else rs[..., None]
+    m, k = centers.shape[0], A.shape[0]
     AB = B - A
-    G = centers - A[:, None, :]  # (k, m, 3): capsule start -> centre
-    s = vecdot(G, (AB * inv_len2[:, None])[:, None, :])  # (k, m)
+    G = centers[:, None, :] - A  # (m, k, 3): capsule start -> centre
+    s = vecdot(G, AB * inv_len2[:, None])  # (m, k)
     s.clip(0.0, 1.0, out=s)
-    G -= s[:, :, None] * AB[:, None, :]  # now: closest axis point -> centre
+    G -= s[..., None] * AB  # now: closest axis point -> centre
     dc = np.sqrt(vecdot(G, G))
-    sd = dc - radius_sum
-    i = sd.argmin(axis=0)
-    flat = i * m + _arange(m)
+    sd = dc - rs
+    i = sd.argmin(axis=1)
+    flat = _row_starts(m, k) + i
     Dm = G.reshape(-1, 3).take(flat, axis=0)
     dm = dc.take(flat)
     if dm.min() > 1e-12:
@@ -108,9 +175,13 @@ def capsules_vs_spheres_few(
     """:func:`capsules_vs_spheres` for a few pairs, in plain floats: no numpy call at all.
 
     The same law, evaluated in the same order; for a handful of pairs this is
-    several times faster than the batched kernel, whose cost is a fixed ~20
-    numpy calls. Arguments are Python lists: ``ends[c] = [[ax, bx], [ay, by],
-    [az, bz]]`` (capsule ``c``'s ends, per axis), ``inv_len2[c]``, ``radius[c]``,
+    several times faster than the batched numpy path, whose cost is a fixed ~20
+    numpy calls. Its dot products round every product and sum, so it gives the
+    batched kernel's numbers to rounding, bit for bit only where numpy's dot
+    products do the same (:func:`~elbowroom.geometry.compiled.numpy_dot_is_fused`
+    False); where two capsules tie exactly, the two may name different ones.
+    Arguments are Python lists: ``ends[c] = [[ax, bx], [ay, by], [az, bz]]``
+    (capsule ``c``'s ends, per axis), ``inv_len2[c]``, ``radius[c]``,
     ``radius_sum[c][j]``, ``centers[j] = [x, y, z]``, ``radii[j]``.
 
     Returns ``(rows, nearest)``: one row per sphere, ``[d, p_capsule (3),
@@ -163,16 +234,17 @@ def capsules_vs_spheres_few(
     return rows, nearest
 
 
-_ARANGE: dict[int, np.ndarray] = {}
+_ROW_STARTS: dict[tuple[int, int], np.ndarray] = {}
 
 
-def _arange(m: int) -> np.ndarray:
-    a = _ARANGE.get(m)
+def _row_starts(m: int, k: int) -> np.ndarray:
+    """``[0, k, 2k, ..., (m - 1) k]``: the flat index of each row of an (m, k) array (cached)."""
+    a = _ROW_STARTS.get((m, k))
     if a is None:
-        a = np.arange(m)
+        a = np.arange(0, m * k, k) if k else np.zeros(m, dtype=np.intp)
         a.flags.writeable = False
-        if len(_ARANGE) < 64:
-            _ARANGE[m] = a
+        if len(_ROW_STARTS) < 64:
+            _ROW_STARTS[(m, k)] = a
     return a
 
 

@@ -1,15 +1,24 @@
 # mypy: disable-error-code="no-untyped-def"
-"""Optional compiled kernels (numba) for the per-period hot path: the few-spheres query.
+"""Optional compiled kernels (numba) for the per-period hot path: the sphere queries.
 
 numba is an optional dependency (``pip install elbowroom[fast]``), imported
 lazily by :func:`numba_enabled` the first time a kernel is asked for; the
 kernels compile once (cached on disk). Without numba, or with the environment
 variable ``ELBOWROOM_COMPILED=0``, the plain-float and numpy paths run instead;
-both give the same numbers to rounding (``tests/test_compiled.py``).
+both give the same numbers to rounding (``tests/test_compiled.py``,
+``tests/test_batch_compiled.py``).
 
-:func:`spheres_few` is :func:`~elbowroom.geometry.batch.capsules_vs_spheres_few`
-with the capsule ends placed and the sphere centres moved inside the kernel,
-the same operations in the same order.
+- :func:`sphere_kernel` (``spheres_few``) is
+  :func:`~elbowroom.geometry.batch.capsules_vs_spheres_few` with the capsule
+  ends placed and the sphere centres moved inside the kernel, the same
+  operations in the same order.
+- :func:`batch_sphere_kernel` (``spheres_batch``) is the numpy path of
+  :func:`~elbowroom.geometry.batch.capsules_vs_spheres`, the same operations in
+  the same order, the rounding of its 3-term dot products included (probed by
+  :func:`numpy_dot_is_fused`): bit for bit the numpy path's numbers, so that
+  both pick the same capsule where two tie in exact arithmetic (a sphere beyond
+  the joint shared by two links of equal radius); to rounding only if the probe
+  finds neither of the two sums it knows.
 """
 
 from __future__ import annotations
@@ -22,7 +31,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["compiled_kernels", "numba_enabled", "sphere_kernel"]
+__all__ = [
+    "batch_sphere_kernel",
+    "compiled_kernels",
+    "numba_enabled",
+    "numpy_dot_is_fused",
+    "sphere_kernel",
+]
 
 #: Columns of a sphere row (the ``P`` argument): start (3), motion velocity (3), t0,
 #: home (3), home centre (3), reported velocity (3). A static sphere has its centre
@@ -35,7 +50,8 @@ _switch = {"on": os.environ.get("ELBOWROOM_COMPILED", "1") != "0"}
 
 def numba_enabled() -> bool:
     """True when numba imports and the kernels are switched on (``ELBOWROOM_COMPILED``
-    not ``0``; :func:`compiled_kernels`). Read when a controller or geometry is built."""
+    not ``0``; :func:`compiled_kernels`). Read when a controller or geometry is built,
+    and by :func:`~elbowroom.geometry.batch.capsules_vs_spheres` at every call."""
     return _switch["on"] and _numba_imports()
 
 
@@ -50,8 +66,9 @@ def _numba_imports() -> bool:
 
 @contextlib.contextmanager
 def compiled_kernels(on: bool) -> Iterator[None]:
-    """Switch the compiled kernels on or off for what is built inside the block
-    (tests run both paths this way)."""
+    """Switch the compiled kernels on or off for what is built inside the block, and
+    for the :func:`~elbowroom.geometry.batch.capsules_vs_spheres` calls made in it
+    (tests and benchmarks run both paths this way)."""
     before = _switch["on"]
     _switch["on"] = on
     try:
@@ -144,3 +161,154 @@ def _build_sphere_kernel() -> Any:
         return True
 
     return spheres_few
+
+
+def batch_sphere_kernel() -> Any:
+    """The compiled kernel behind :func:`~elbowroom.geometry.batch.capsules_vs_spheres`,
+    or None without numba (or switched off)."""
+    return _build_batch_sphere_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def numpy_dot_is_fused() -> bool | None:
+    """How numpy rounds the 3-term row dot products of
+    :func:`~elbowroom.geometry.batch.capsules_vs_spheres` (``vecdot``, which calls
+    BLAS ``ddot``): True when it is the sequential sum with one fused multiply-add
+    per term after the first, ``fma(x2, y2, fma(x1, y1, x0 y0))`` (OpenBLAS's ddot
+    on an x86-64 with FMA, for one), False when it rounds every product and sum,
+    ``(x0 y0 + x1 y1) + x2 y2``, None when it is neither.
+
+    Probed once on two rows whose exact dot product, ``2^-60``, survives only the
+    fused sum: ``-(1 + 2^-29) + (1 + 2^-30)^2`` with the square second, then third.
+    """
+    from elbowroom.geometry.closest import vecdot
+
+    e = 2.0**-30
+    x = np.array([[-(1.0 + 2.0 * e), 1.0 + e, 0.0], [-(1.0 + 2.0 * e), 0.0, 1.0 + e]])
+    y = np.array([[1.0, 1.0 + e, 0.0], [1.0, 0.0, 1.0 + e]])
+    got = np.asarray(vecdot(x[None], y), dtype=float).ravel().tolist()
+    if got == [e * e, e * e]:
+        return True
+    if got == [0.0, 0.0]:
+        return False
+    return None
+
+
+#: ``Array(float64, ndim, 'A', readonly=True)``: accepts any float64 array of that
+#: rank (C-ordered, strided view, read-only) without a copy.
+_RO1 = "Array(float64, 1, 'A', readonly=True)"
+_RO2 = "Array(float64, 2, 'A', readonly=True)"
+
+
+#: ``_fma(x, y, z)``: ``x * y + z`` rounded once (LLVM's ``llvm.fma.f64``), a numba
+#: intrinsic made with the batch kernel. A module global, not a closure variable: numba
+#: keys its disk cache on the pickled closure, and an intrinsic pickles with a fresh
+#: uuid in every process (the kernel would compile again each time).
+_fma: Any = None
+
+
+def _make_fma() -> Any:
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def fma(typingctx, x, y, z):
+        def codegen(context, builder, signature, args):
+            return builder.fma(*args)
+
+        return types.float64(types.float64, types.float64, types.float64), codegen
+
+    return fma
+
+
+@functools.cache
+def _build_batch_sphere_kernel() -> Any:
+    import math
+
+    global _fma
+    if _fma is None:
+        _fma = _make_fma()
+    fused = numpy_dot_is_fused() is True
+
+    @jit(
+        f"boolean({_RO2}, {_RO2}, {_RO1}, {_RO2}, {_RO1}, {_RO1}, {_RO2}, boolean, "
+        "float64[::1], float64[:, :, ::1], intp[::1])"
+    )
+    def spheres_batch(A, B, radius, centers, radii, inv_len2, rsum, have_rsum, d, P, index):
+        """:func:`capsules_vs_spheres` into ``d`` (m,), ``P`` (3, m, 3) (point on the
+        capsule, point on the sphere, normal) and ``index`` (m,); ``rsum`` is used when
+        ``have_rsum``, else ``radius[c] + radii[j]``. False, with the outputs partly
+        written, when the shapes are not the plain ones ((k, 3), (k,), (m, 3), (m,),
+        (k, m); k, m > 0), a distance is NaN, all of a sphere's distances are +inf, or
+        a centre is within 1e-12 of its nearest capsule's segment: the numpy path
+        decides those."""
+        k = A.shape[0]
+        m = centers.shape[0]
+        if (
+            k == 0
+            or m == 0
+            or A.shape[1] != 3
+            or B.shape[0] != k
+            or B.shape[1] != 3
+            or radius.shape[0] != k
+            or inv_len2.shape[0] != k
+            or centers.shape[1] != 3
+            or radii.shape[0] != m
+            or (have_rsum and (rsum.shape[0] != k or rsum.shape[1] != m))
+            or d.shape[0] != m
+            or P.shape[0] != 3
+            or P.shape[1] != m
+            or P.shape[2] != 3
+            or index.shape[0] != m
+        ):
+            return False
+        for j in range(m):
+            cx, cy, cz = centers[j, 0], centers[j, 1], centers[j, 2]
+            best = math.inf
+            bc = -1
+            bx_ = by_ = bz_ = bd = 0.0
+            for c in range(k):
+                ax, ay, az = A[c, 0], A[c, 1], A[c, 2]
+                abx, aby, abz = B[c, 0] - ax, B[c, 1] - ay, B[c, 2] - az
+                il = inv_len2[c]
+                wx, wy, wz = abx * il, aby * il, abz * il
+                gx, gy, gz = cx - ax, cy - ay, cz - az
+                # numpy's vecdot: 0.0 + BLAS ddot (the 0.0 turns a -0 sum into +0)
+                if fused:
+                    s = 0.0 + _fma(gz, wz, _fma(gy, wy, gx * wx))
+                else:
+                    s = 0.0 + (gx * wx + gy * wy + gz * wz)
+                if s < 0.0:  # numpy's clip: NaN stays NaN, -0 stays -0
+                    s = 0.0
+                elif s > 1.0:
+                    s = 1.0
+                gx -= s * abx
+                gy -= s * aby
+                gz -= s * abz
+                if fused:
+                    dc = math.sqrt(0.0 + _fma(gz, gz, _fma(gy, gy, gx * gx)))
+                else:
+                    dc = math.sqrt(0.0 + (gx * gx + gy * gy + gz * gz))
+                sd = dc - (rsum[c, j] if have_rsum else radius[c] + radii[j])
+                if sd < best:  # the first of equal minima, like argmin
+                    best, bc, bx_, by_, bz_, bd = sd, c, gx, gy, gz, dc
+                elif sd != sd:  # argmin would pick the NaN
+                    return False
+            if bc < 0 or not bd > 1e-12:
+                return False
+            nx, ny, nz = bx_ / -bd, by_ / -bd, bz_ / -bd
+            rc, rs = radius[bc], radii[j]
+            d[j] = best
+            P[0, j, 0] = (cx - bx_) - rc * nx
+            P[0, j, 1] = (cy - by_) - rc * ny
+            P[0, j, 2] = (cz - bz_) - rc * nz
+            P[1, j, 0] = cx + rs * nx
+            P[1, j, 1] = cy + rs * ny
+            P[1, j, 2] = cz + rs * nz
+            P[2, j, 0] = nx
+            P[2, j, 1] = ny
+            P[2, j, 2] = nz
+            index[j] = bc
+        return True
+
+    return spheres_batch
