@@ -77,25 +77,67 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
     model, data = robot.model, robot.model.createData()
     zero = np.zeros(robot.n)
     ee = robot._ee
-
-    def pinocchio_calls() -> None:
-        pin.forwardKinematics(model, data, q, dq, zero)
-        pin.computeJointJacobians(model, data)
-        pin.updateFramePlacement(model, data, ee)
-        pin.getFrameJacobian(model, data, ee, LWA)
-        pin.getFrameClassicalAcceleration(model, data, ee, LWA)
-        pin.rnea(model, data, q, dq, zero)
-
-    J = robot.jacobian(q)
     t = steps * 1e-3
-    ctl._kinematics(q, dq)  # the step's own pass: the query reads its placements
-    oMi = ctl._data.oMi
-    parts = {
-        "pinocchio_us": med(pinocchio_calls),
-        "distances_us": med(lambda: ctl.geometry.query_placements(oMi, obs, t)),
-        "linear_algebra_us": med(lambda: ctl.nullspace.update(J, 1e-3)),
-        "reference_us": med(lambda: ctl.override.reference()),
-    }
+    fused = ctl._fused
+    if fused is None:
+        # The unfused step: Pinocchio's kinematics and RNEA, the query and repulsion,
+        # the SVD null-space update.
+        def pinocchio_calls() -> None:
+            pin.forwardKinematics(model, data, q, dq, zero)
+            pin.computeJointJacobians(model, data)
+            pin.updateFramePlacement(model, data, ee)
+            pin.getFrameJacobian(model, data, ee, LWA)
+            pin.getFrameClassicalAcceleration(model, data, ee, LWA)
+            pin.rnea(model, data, q, dq, zero)
+
+        J = robot.jacobian(q)
+        ctl._kinematics(q, dq)  # the step's own pass: the query reads its placements
+        parts = {
+            "pinocchio_us": med(pinocchio_calls),
+            "distances_us": med(lambda: ctl._repulsion(t, q, obs)),
+            "linear_algebra_us": med(lambda: ctl.nullspace.update(J, 1e-3)),
+        }
+    else:
+        # The fused step: Pinocchio's RNEA; inside the one compiled call, the kinematics,
+        # the query and repulsion and the QR null-space update, each timed alone here
+        # through its own kernel (so each figure carries one call's dispatch).
+        from elbowroom.control.compiled import proximity_repulsion_kernel
+        from elbowroom.control.fused import _helpers, _kinematics_kernel, chain_kinematics
+
+        placements, _frame = _kinematics_kernel()
+        qr_update = _helpers()[2]
+        chain = chain_kinematics(model)
+        assert chain is not None
+        M, axes, kp = chain
+        n, m = robot.n, ctl.m
+        H, Jw = np.zeros((n + 1, 4, 4)), np.zeros((6, n))
+        om, pd = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+        J = robot.jacobian(q)
+        N_prev = ctl.nullspace.N.copy()
+        outs = (np.zeros((n, m)), np.zeros((1, n)), np.zeros((1, n)))
+        scratch = (np.zeros((n, m)), np.zeros((m, m)))
+        placements(q, dq, M, axes, kp, H, Jw, om, pd)
+        geo = ctl.geometry
+        plan = geo.sphere_plan(obs)
+        Hc = np.ascontiguousarray(H[geo.joint])
+        rows, k = plan.rows(obs, t), len(obs)
+        F, I = np.empty((k, 13)), np.empty((k, 3), dtype=np.intp)
+        tau_v, forces = np.empty(n), np.empty(k)
+        kernel = proximity_repulsion_kernel()
+        query = (
+            Hc, geo._ends, geo._inv_len2, geo.radius, plan.radius_sum_array, rows, t,
+            plan.radii_array, geo._ids_array, F, I, Jw, geo._support, ctl._law, tau_v, forces,
+        )  # fmt: skip
+        parts = {
+            "pinocchio_us": med(lambda: pin.rnea(model, data, q, dq, zero)),
+            "kinematics_us": med(lambda: placements(q, dq, M, axes, kp, H, Jw, om, pd)),
+            "distances_us": med(lambda: kernel(*query)),
+            "linear_algebra_us": med(
+                lambda: qr_update(J, 1e-3, ctl.nullspace.eps, N_prev, *outs, *scratch)
+            ),
+        }
+    ctl.override.tau = 0.5 * ref.duration  # a sample inside the motion, as the steps had
+    parts["reference_us"] = med(lambda: ctl.override.reference())
     total = float(np.median(times))
     parts["glue_us"] = total - sum(parts.values())
     return {
