@@ -2,7 +2,7 @@
 """Optional compiled kernels (numba) for the controller's step: repulsion torque, null space.
 
 Same switch as :mod:`elbowroom.geometry.compiled` (numba installed with
-``pip install elbowroom[fast]``; ``ELBOWROOM_COMPILED=0`` turns it off). Each
+a dependency; ``ELBOWROOM_COMPILED=0`` turns it off). Each
 kernel is the numpy code it replaces written out as loops, the same
 operations in the same order but for the summation order inside matrix
 products; ``tests/test_compiled.py`` holds both paths to 1e-12.
@@ -14,6 +14,8 @@ products; ``tests/test_compiled.py`` holds both paths to 1e-12.
   for one redundant degree of freedom, with LAPACK's ``dgesvd`` called through
   SciPy's Cython table: the very routine, with the same workspace, that
   ``scipy.linalg.lapack.dgesvd`` calls, so the factors are the same numbers.
+  It is called by a registered symbol name, so this kernel too is cached on
+  disk: a process loads every kernel instead of compiling it.
 """
 
 from __future__ import annotations
@@ -104,8 +106,9 @@ def _proximity_repulsion_kernel() -> Any:
     on its rows, the very kernels called one after the other."""
     from elbowroom.geometry.compiled import sphere_kernel
 
-    spheres_few = sphere_kernel()
-    repulse = _repulsion_kernel()
+    global _spheres_few, _repulse
+    _spheres_few = sphere_kernel()
+    _repulse = _repulsion_kernel()
 
     @jit(
         "boolean(float64[:, :, ::1], float64[:, :, ::1], float64[::1], float64[::1], "
@@ -118,9 +121,9 @@ def _proximity_repulsion_kernel() -> Any:
     ):
         """``spheres_few(...)`` into ``F``, ``I``; then ``repulse`` with
         ``law = [K, f_max, d_safe, d_lim]`` into ``tau``, ``forces`` (False: not handled)."""
-        if not spheres_few(H, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
+        if not _spheres_few(H, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
             return False
-        repulse(
+        _repulse(
             F[:, 0],
             F[:, 7:10],
             F[:, 1:4],
@@ -144,26 +147,53 @@ def nullspace_kernel() -> Any:
     return _nullspace_kernel() if numba_enabled() else None
 
 
-@functools.cache
-def _nullspace_kernel() -> Any:
-    """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
-    import ctypes
+#: ``dgesvd`` of SciPy's Cython LAPACK table as a numba external function: the kernels
+#: call it by a symbol name registered in every process (:func:`_lapack_dgesvd`), not
+#: by an address, so that they can be cached on disk. A module global, as are the
+#: kernels that other kernels call (``_update``, ``_accelerate``, ...): numba keys its disk
+#: cache on the pickled closure, and a dispatcher or external function pickles afresh
+#: in every process.
+_dgesvd: Any = None
+_update: Any = None
+_accelerate: Any = None
+_spheres_few: Any = None
+_repulse: Any = None
+#: The symbol :func:`_lapack_dgesvd` registers.
+DGESVD_SYMBOL = "elbowroom_scipy_dgesvd"
 
+
+def _lapack_dgesvd() -> Any:
+    """Register SciPy's ``dgesvd`` under :data:`DGESVD_SYMBOL`; its numba external function.
+
+    ``dgesvd(jobu, jobvt, m, n, a, lda, s, u, ldu, vt, ldvt, work, lwork, info)``, every
+    argument a pointer. None without SciPy's Cython LAPACK table.
+    """
+    import llvmlite.binding as ll
+    from numba import types
     from numba.extending import get_cython_function_address
 
     try:
         addr = get_cython_function_address("scipy.linalg.cython_lapack", "dgesvd")
     except (ImportError, ValueError):
         return None
-    # dgesvd(jobu, jobvt, m, n, a, lda, s, u, ldu, vt, ldvt, work, lwork, info): all pointers.
-    dgesvd = ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * 14))(addr)
+    ll.add_symbol(DGESVD_SYMBOL, addr)
+    return types.ExternalFunction(DGESVD_SYMBOL, types.void(*([types.voidptr] * 14)))
+
+
+@functools.cache
+def _nullspace_kernel() -> Any:
+    """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
+    global _dgesvd
+    if _dgesvd is None:
+        _dgesvd = _lapack_dgesvd()
+        if _dgesvd is None:
+            return None
 
     @jit(
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
         "float64[:, ::1], boolean, float64[:, ::1], float64[:, ::1], float64[:, ::1], "
         "float64[::1], intc[::1], int8[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1])",
-        cache=False,  # it holds a C function pointer: compiled once per process (~1 s)
+        "float64[::1])"
     )
     def update(
         J,
@@ -196,7 +226,7 @@ def _nullspace_kernel() -> Any:
             for i in range(m):
                 a[i + j * m] = J[i, j]
         work = np.empty(ints[5])
-        dgesvd(
+        _dgesvd(
             jobs[0:].ctypes,
             jobs[1:].ctypes,
             ints[0:].ctypes,
@@ -366,10 +396,11 @@ def null_acceleration_kernel() -> Any:
 def _null_acceleration_kernel() -> Any:
     """:func:`nullspace_kernel` then :func:`acceleration_kernel` in one call (one dispatch):
     the very kernels, one after the other (None without SciPy's Cython LAPACK table)."""
-    update = _nullspace_kernel()
-    if update is None:
+    global _update, _accelerate
+    _update = _nullspace_kernel()
+    if _update is None:
         return None
-    accelerate = _acceleration_kernel()
+    _accelerate = _acceleration_kernel()
 
     @jit(
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
@@ -379,7 +410,6 @@ def _null_acceleration_kernel() -> Any:
         "float64[:], float64[:], float64, float64[:], float64[:], float64[:, :], "
         "float64[:, :], float64[:, :], float64[::1], float64, boolean, boolean, "
         "float64[::1], float64[::1], float64[::1])",
-        cache=False,  # calls the null-space kernel, which holds a C function pointer
     )
     def null_accelerate(
         J,
@@ -422,7 +452,7 @@ def _null_acceleration_kernel() -> Any:
     ):
         """``update(J, ..., vt)``, then (converged) ``accelerate`` on its ``pinv``, ``N``,
         ``N_dot``; returns LAPACK's ``info`` (nonzero: nothing else done)."""
-        info = update(
+        info = _update(
             J,
             dt,
             orient,
@@ -444,7 +474,7 @@ def _null_acceleration_kernel() -> Any:
         )
         if info != 0:
             return info
-        accelerate(
+        _accelerate(
             J,
             dq,
             vel_d,

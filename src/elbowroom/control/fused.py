@@ -5,7 +5,7 @@
 chain of small terms: Pinocchio's kinematics, the task error, the arm angle,
 the obstacle query and repulsion, the null-space update and the acceleration.
 Each term is cheap; the Python between them is not. When numba is installed
-(``pip install elbowroom[fast]``) and the case is the common one — a chain of
+(a dependency, where it has a wheel) and the case is the common one — a chain of
 1-DoF revolute or prismatic joints, the r = 1 null space, the plain
 mass-damping law, obstacles absent or spheres only — :class:`FusedStep` runs
 the whole chain as one kernel:
@@ -251,6 +251,20 @@ def fused_kernel() -> Any:
     return _fused_kernel() if numba_enabled() else None
 
 
+#: The kernels the fused step calls, module globals so that the step is cached on disk
+#: (numba keys its cache on the pickled closure; a dispatcher pickles afresh in every
+#: process). Set by :func:`_fused_kernel`.
+_update: Any = None
+_accelerate: Any = None
+_repulse: Any = None
+_spheres_few: Any = None
+_placements: Any = None
+_frame: Any = None
+_log3: Any = None
+_arm_angle: Any = None
+_qr_update: Any = None
+
+
 @functools.cache
 def _fused_kernel() -> Any:
     from elbowroom.control.compiled import (
@@ -260,21 +274,22 @@ def _fused_kernel() -> Any:
     )
     from elbowroom.geometry.compiled import sphere_kernel
 
-    update = _nullspace_kernel()
-    if update is None:
+    global _update, _accelerate, _repulse, _spheres_few, _placements, _frame
+    global _log3, _arm_angle, _qr_update
+    _update = _nullspace_kernel()
+    if _update is None:
         return None
-    accelerate = _acceleration_kernel()
-    repulse = _repulsion_kernel()
-    spheres_few = sphere_kernel()
-    placements, frame = _kinematics_kernel()
-    log3, arm_angle, qr_update = _helpers()
+    _accelerate = _acceleration_kernel()
+    _repulse = _repulsion_kernel()
+    _spheres_few = sphere_kernel()
+    _placements, _frame = _kinematics_kernel()
+    _log3, _arm_angle, _qr_update = _helpers()
 
     @jit(
         "intc(float64, float64[::1], float64[::1], float64[:, ::1], float64[::1], "
         "float64[::1], float64[:, ::1], float64[:, ::1], float64[::1], float64, "
         "float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], intp[::1], "
         "intc[::1], int8[::1], float64[::1], intp[:, ::1])",
-        cache=False,  # calls the null-space kernel, which holds a C function pointer
     )
     def step(
         t,
@@ -351,8 +366,8 @@ def _fused_kernel() -> Any:
         N = R[b2 + n * m : b2 + n * m + n].reshape((1, n))
         J_out = R[b2 + n * m + n : b2 + 2 * n * m + n].reshape((m, n))
 
-        placements(q, dq, M, axis, kp, H, Jw, omega, pdot)
-        frame(H, Jw, omega, pdot, dq, kp, Fp[0], fparent[0], ee_support, m, T, J, drift)
+        _placements(q, dq, M, axis, kp, H, Jw, omega, pdot)
+        _frame(H, Jw, omega, pdot, dq, kp, Fp[0], fparent[0], ee_support, m, T, J, drift)
         # Task error: p_d - p; log(R_d R^T).
         for r in range(3):
             err[r] = pose_d[r, 3] - T[r, 3]
@@ -360,7 +375,7 @@ def _fused_kernel() -> Any:
         for r in range(3):
             for c in range(3):
                 Rm[r, c] = pose_d[r, 0] * T[c, 0] + pose_d[r, 1] * T[c, 1] + pose_d[r, 2] * T[c, 2]
-        log3(
+        _log3(
             Rm[0, 0],
             Rm[0, 1],
             Rm[0, 2],
@@ -389,7 +404,7 @@ def _fused_kernel() -> Any:
                         + H[p, r, 2] * Fp[f + 1, 2, 3]
                         + H[p, r, 3]
                     )
-            psi = arm_angle(
+            psi = _arm_angle(
                 pts[0, 0],
                 pts[0, 1],
                 pts[0, 2],
@@ -411,10 +426,10 @@ def _fused_kernel() -> Any:
                 for r in range(4):
                     for cc in range(4):
                         Hc[c, r, cc] = H[j, r, cc]
-            if not spheres_few(Hc, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
+            if not _spheres_few(Hc, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
                 return 1
             if IW[3] == 1:
-                repulse(
+                _repulse(
                     F[:, 0],
                     F[:, 7:10],
                     F[:, 1:4],
@@ -434,12 +449,12 @@ def _fused_kernel() -> Any:
         dt = consts[4]
         qa = W[o[27] : o[27] + n * m].reshape((n, m))
         qr = W[o[28] : o[28] + m * m].reshape((m, m))
-        if qr_update(J, dt, consts[6], N_prev, pinv, N, N_dot, qa, qr):
+        if _qr_update(J, dt, consts[6], N_prev, pinv, N, N_dot, qa, qr):
             misc[1] = math.nan  # s_min not computed (NullSpace.sigma_min computes it on demand)
             misc[2] = 0.0
             info = 0
         else:
-            info = update(
+            info = _update(
                 J,
                 dt,
                 orient,
@@ -463,7 +478,7 @@ def _fused_kernel() -> Any:
                 return 2
             misc[1] = out[0]
             misc[2] = out[1]
-        accelerate(
+        _accelerate(
             J,
             dq,
             vel_d,
