@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from elbowroom.sim.log import SimLog
 
@@ -63,12 +62,46 @@ def write_metrics(path: str | Path, metrics: Mapping[str, Any]) -> Path:
 
 
 def _quat_wxyz(poses: np.ndarray) -> np.ndarray:
-    out = np.full((poses.shape[0], 4), np.nan)
-    for i, T in enumerate(poses):
-        R = T[:3, :3]
-        if np.all(np.isfinite(R)):
-            x, y, z, w = pin.Quaternion(np.ascontiguousarray(R)).coeffs()
-            out[i] = (w, x, y, z)
+    """Unit quaternions (k, 4) ``[w, x, y, z]`` of the rotations of ``poses`` (k, 4, 4);
+    NaN rows where a rotation is not finite.
+
+    Eigen's (and so Pinocchio's) conversion, the same branches vectorized: from the
+    trace where it is positive, else from the largest diagonal entry.
+    """
+    R = np.asarray(poses, dtype=float)[:, :3, :3]
+    out = np.full((R.shape[0], 4), np.nan)
+    ok = np.isfinite(R).all(axis=(1, 2))
+    R = R[ok]
+    q = np.empty((R.shape[0], 4))  # [x, y, z, w]
+    tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    pos = tr > 0.0
+    if pos.any():
+        Rp = R[pos]
+        s = np.sqrt(tr[pos] + 1.0)
+        h = 0.5 / s
+        q[pos, 3] = 0.5 * s
+        q[pos, 0] = (Rp[:, 2, 1] - Rp[:, 1, 2]) * h
+        q[pos, 1] = (Rp[:, 0, 2] - Rp[:, 2, 0]) * h
+        q[pos, 2] = (Rp[:, 1, 0] - Rp[:, 0, 1]) * h
+    rest = np.flatnonzero(~pos)
+    if rest.size:
+        Rr = R[rest]
+        i = np.where(Rr[:, 1, 1] > Rr[:, 0, 0], 1, 0)
+        i = np.where(Rr[:, 2, 2] > Rr[np.arange(len(rest)), i, i], 2, i)
+        for axis in range(3):
+            sel = i == axis
+            if not sel.any():
+                continue
+            j, k = (axis + 1) % 3, (axis + 2) % 3
+            M = Rr[sel]
+            s = np.sqrt(M[:, axis, axis] - M[:, j, j] - M[:, k, k] + 1.0)
+            h = 0.5 / s
+            rows = rest[sel]
+            q[rows, axis] = 0.5 * s
+            q[rows, 3] = (M[:, k, j] - M[:, j, k]) * h
+            q[rows, j] = (M[:, j, axis] + M[:, axis, j]) * h
+            q[rows, k] = (M[:, k, axis] + M[:, axis, k]) * h
+    out[ok] = q[:, [3, 0, 1, 2]]
     return out
 
 
