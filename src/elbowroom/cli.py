@@ -320,6 +320,40 @@ def view(
         print(f"no browser here; open {uri} (or use --serve)")
 
 
+@app.command()
+def bench(
+    json_file: Annotated[
+        Path | None, typer.Option("--json", help="Also write every figure to this JSON file.")
+    ] = None,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick", help="Fewer repetitions, peers on 2 spheres, 1 s simulations (< 1 min)."
+        ),
+    ] = False,
+) -> None:
+    """Time the controller step, the Pinocchio floor, the peers (NEO, QP baseline) and the simulations.
+
+    Prints tables of medians and p99; --json writes every figure, the machine and
+    the performance targets (measured, target, met).
+    """
+    from elbowroom.bench import check_json_path, print_report, run_bench, write_json
+
+    if json_file is not None:
+        check_json_path(json_file)  # fail before minutes of measuring
+    err = Console(stderr=True)
+
+    def progress(text: str) -> None:
+        err.print(f"bench: {text}", markup=False, highlight=False)
+
+    doc = run_bench(quick=quick, progress=progress if sys.stderr.isatty() else None)
+    console = Console() if sys.stdout.isatty() else Console(width=140)
+    print_report(doc, console)
+    if json_file is not None:
+        write_json(doc, json_file)
+        console.print(f"wrote {json_file}", markup=False, highlight=False)
+
+
 def _run_dir(path: Path) -> Path:
     if not (path / "metrics.json").is_file():
         from elbowroom.errors import InputError
