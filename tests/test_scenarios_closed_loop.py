@@ -1,0 +1,110 @@
+"""Every shipped scenario, full length, with its own controller: the thresholds of SPEC §8.
+
+The seed's experiment on the MuJoCo plant (variants A, B, C): no collision,
+trajectory completed, end-effector error below the seed's bounds by the
+margins we aim for (moving <= 1 mm, at rest <= 0.1 mm), at least 40 mm of
+clearance for A and B, the arm angle turned; with the avoidance off the same
+motion comes within ``d_lim``. The other scenarios: no collision, the same
+bounds; ``unavoidable``: an emergency stop, no contact, the task completed
+after the obstacle leaves. The seed on the ideal plant: error <= 0.1 mm while
+the arm angle turns >= 10 degrees, and the two plants agree.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from elbowroom.scenario import builtin_scenarios, load_scenario
+from elbowroom.sim import run_scenario
+from elbowroom.sim.run import RunResult
+
+#: What we aim for (the seed reports < 9 mm moving and < 3 mm at rest).
+DYNAMIC_MAX_M = 1e-3
+STATIC_MAX_M = 1e-4
+#: Built-ins whose arm has an arm angle (SRS): it must turn.
+SRS = {"seed", "crossing", "two_obstacles", "point_cloud", "iiwa14"}
+_cache: dict[tuple[str, str, tuple[str, ...]], RunResult] = {}
+
+
+def run(name: str, plant: str, tmp: Path, overrides: tuple[str, ...] = ()) -> RunResult:
+    key = (name, plant, overrides)
+    if key not in _cache:
+        out = tmp / f"{name}-{plant}-{len(_cache)}"
+        _cache[key] = run_scenario(
+            load_scenario(name, list(overrides)), out, plant=plant, progress=False
+        )
+    return _cache[key]
+
+
+@pytest.fixture(scope="module")
+def tmp(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("scenarios")
+
+
+def metrics(result: RunResult) -> dict[str, dict[str, Any]]:
+    assert result.ok, result.errors
+    return {name: r.metrics for name, r in result.runs.items()}
+
+
+def test_every_builtin_is_covered() -> None:
+    assert set(builtin_scenarios()) == SRS | {"seed5", "unavoidable"}
+
+
+def test_seed_on_mujoco_meets_the_seeds_figures(tmp: Path) -> None:
+    runs = metrics(run("seed", "mujoco", tmp))
+    assert list(runs) == ["A", "B", "C"]
+    for name, m in runs.items():
+        assert m["collisions"] == 0 and m["completed"] is True, name
+        assert m["emergency_time_s"] == 0.0, name
+        assert m["ee_error_dynamic_max_m"] <= DYNAMIC_MAX_M, (name, m["ee_error_dynamic_max_m"])
+        assert m["ee_error_static_max_m"] <= STATIC_MAX_M, (name, m["ee_error_static_max_m"])
+        assert abs(m["arm_angle_change_deg"]) >= 30.0, (name, m["arm_angle_change_deg"])
+        assert m["min_distance_m"] > 0.010, name
+    for name in ("A", "B"):
+        assert runs[name]["min_distance_m"] >= 0.040, (name, runs[name]["min_distance_m"])
+
+
+def test_seed_without_avoidance_comes_within_d_lim(tmp: Path) -> None:
+    runs = metrics(run("seed", "mujoco", tmp, ("avoidance.enabled=false",)))
+    for name, m in runs.items():
+        assert m["collisions"] > 0 or m["min_distance_m"] <= 0.010, (name, m["min_distance_m"])
+
+
+@pytest.mark.parametrize("name", ["crossing", "two_obstacles", "point_cloud", "seed5", "iiwa14"])
+def test_other_scenarios_avoid_and_track(name: str, tmp: Path) -> None:
+    for variant, m in metrics(run(name, "mujoco", tmp)).items():
+        assert m["collisions"] == 0 and m["completed"] is True, variant
+        assert m["min_distance_m"] > 0.010, (variant, m["min_distance_m"])
+        assert m["ee_error_dynamic_max_m"] <= DYNAMIC_MAX_M, (variant, m["ee_error_dynamic_max_m"])
+        assert m["ee_error_static_max_m"] <= STATIC_MAX_M, (variant, m["ee_error_static_max_m"])
+        if name in SRS:
+            assert abs(m["arm_angle_change_deg"]) >= 10.0, (variant, m["arm_angle_change_deg"])
+
+
+def test_unavoidable_stops_without_contact_and_completes(tmp: Path) -> None:
+    result = run("unavoidable", "mujoco", tmp)
+    (m,) = metrics(result).values()
+    (log,) = (r.log for r in result.runs.values())
+    assert m["emergency_time_s"] > 0.1
+    assert m["collisions"] == 0 and m["min_distance_m"] > 0.0
+    assert m["completed"] is True
+    emergency = np.asarray(log.emergency, dtype=bool)
+    assert emergency.any() and not emergency[-1], "it left the emergency"
+    assert m["ee_error_static_max_m"] <= STATIC_MAX_M
+
+
+def test_seed_on_the_ideal_plant_and_agreement_with_mujoco(tmp: Path) -> None:
+    ideal, mj = run("seed", "ideal", tmp), run("seed", "mujoco", tmp)
+    for name, m in metrics(ideal).items():
+        assert m["collisions"] == 0 and m["completed"] is True, name
+        assert m["ee_error_dynamic_max_m"] <= 1e-4, (name, m["ee_error_dynamic_max_m"])
+        assert abs(m["arm_angle_change_deg"]) >= 10.0, (name, m["arm_angle_change_deg"])
+    for name in ideal.runs:
+        a, b = np.asarray(ideal.runs[name].log.q), np.asarray(mj.runs[name].log.q)
+        assert a.shape == b.shape
+        # measured: 0.73 mrad (A), 0.52 (B), 0.12 (C); the plants integrate differently
+        assert np.abs(a - b).max() <= 3e-3, (name, np.abs(a - b).max())
