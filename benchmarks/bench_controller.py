@@ -5,9 +5,12 @@ on a moving state, and the medians of its parts measured alone on the same
 inputs in the same process (Pinocchio: the kinematics and RNEA calls;
 distances: the obstacle query as the step runs it, on the placements of the
 step's own kinematics pass; linear algebra: the null-space update, i.e. the
-SVD of the task Jacobian and what follows from it; reference: the trajectory
-sample; glue: the rest). ``compiled`` says whether the optional numba kernels
-ran (``pip install elbowroom[fast]``; ``ELBOWROOM_COMPILED=0`` for the numpy
+SVD of the task Jacobian and what follows from it, or with numba the
+Householder QR of the fused step; reference: the trajectory sample; glue: the
+rest, mostly Python: argument checks, the command and its info). With numba
+the step is one compiled call, so its kinematics, query and QR are timed
+through their own kernels, and RNEA (the one Pinocchio call left) alone.
+``compiled`` says whether the optional numba kernels ran (numba is a dependency; ``ELBOWROOM_COMPILED=0`` for the numpy
 path). Run: ``python benchmarks/bench_controller.py [seed7|panda ...]``.
 """
 

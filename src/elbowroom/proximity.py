@@ -222,7 +222,7 @@ class ArmGeometry:
 
             self._kernel = sphere_kernel()
             if compiled and self._kernel is None:
-                raise InputError("compiled", compiled, "needs numba: pip install 'elbowroom[fast]'")
+                raise InputError("compiled", compiled, "needs numba (pip install numba), which is missing here")
         self._joint_of_link = np.array(
             [robot.model.frames[f].parentJoint for f in robot._link_frames], dtype=np.intp
         )

@@ -1,7 +1,7 @@
 # mypy: disable-error-code="no-untyped-def"
 """Optional compiled kernels (numba) for the per-period hot path: the sphere queries.
 
-numba is an optional dependency (``pip install elbowroom[fast]``), imported
+numba is a dependency (where it has wheels: Python < 3.15), imported
 lazily by :func:`numba_enabled` the first time a kernel is asked for; the
 kernels compile once (cached on disk). Without numba, or with the environment
 variable ``ELBOWROOM_COMPILED=0``, the plain-float and numpy paths run instead;
