@@ -206,3 +206,22 @@ def test_bad_input(seed7: er.Robot, robots: dict[str, er.Robot]) -> None:
     cmd = ctl.step(0.001, bad, np.array([0.1, np.inf, 0, 0, 0, 0, 0]))
     assert cmd.info.invalid_state and np.all(np.isfinite(cmd.tau))
     np.testing.assert_allclose(cmd.tau, seed7.gravity(Q0) - 5.0 * np.array([0.1, 0, 0, 0, 0, 0, 0]))
+
+
+def test_emergency_yield_leaves_the_self_motion_to_the_filter(seed7: er.Robot) -> None:
+    """The joint-space repulsion M (I - N^T N) M^-1 tau_v moves the arm as tau_v would in
+    the task directions and adds no null-space acceleration (which would spin the elbow
+    up unchecked)."""
+    q = Q0.copy()
+    ctl = InverseDynamicsController(seed7, line_from(seed7, q, [0.05, 0.0, 0.0], 2.0))
+    ctl.reset(q)
+    ctl.step(0.0, q, np.zeros(7), obstacle_set([beside_elbow(seed7, q, 0.005)]))
+    rng = np.random.default_rng(3)
+    M = seed7.mass_matrix(q)
+    J, N = seed7.jacobian(q), ctl.nullspace.N
+    for _ in range(5):
+        tau_v = rng.normal(size=7) * 20.0
+        y = np.linalg.solve(M, ctl._yield_torque(q, tau_v))
+        assert np.abs(N @ y).max() < 1e-10
+        np.testing.assert_allclose(J @ y, J @ np.linalg.solve(M, tau_v), atol=1e-9)
+    assert not ctl._yield_torque(q, np.zeros(7)).any()

@@ -145,8 +145,9 @@ class Emergency:
         gain_scale: factor on K_P, K_D while in emergency, in [0, 1].
         hysteresis: leave only when every d_j > d_lim + hysteresis [m].
         hold_time: ... for this long [s].
-        joint_space_repulsion: apply the repulsive torque in joint space (the arm may
-            yield, the end effector may leave its path) rather than only in the null space.
+        joint_space_repulsion: also apply the repulsive torque in joint space, without
+            its null-space part (the arm may yield, the end effector may leave its path),
+            rather than only in the null space.
     """
 
     enabled: bool = True

@@ -2,8 +2,8 @@
 
 Enters when any ``d_j <= d_lim``: the trajectory's speed override ramps the
 reference to a stop, the task gains ramp to ``gain_scale`` (both over
-``stop_time``), and the controller adds the repulsive torque in joint space so
-the arm yields. Leaves once every ``d_j > d_lim + hysteresis`` has held for
+``stop_time``), and the controller adds the repulsive torque in joint space
+(without its null-space part) so the arm yields. Leaves once every ``d_j > d_lim + hysteresis`` has held for
 ``hold_time``: the reference ramps back to speed and resumes where it stopped,
 so the task still completes.
 """

@@ -587,5 +587,25 @@ class InverseDynamicsController(RedundancyController):
                 dq / self.robot.coulomb_eps
             )
         if self.emergency.active and self.options.emergency.joint_space_repulsion:
-            tau += tau_v
+            tau += self._yield_torque(q, tau_v)
         return tau
+
+    def _yield_torque(self, q: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
+        """The emergency's joint-space repulsion: ``M (I - N^T N) M^-1 tau_v``.
+
+        ``tau_v`` itself would add the acceleration ``M^-1 tau_v``, whose null-space
+        part ``N^T N M^-1 tau_v`` no term of the step accounts for (``N`` is
+        orthogonal to ``J`` in the Euclidean metric, not in the metric of ``M``): it
+        would spin the elbow up unchecked (several rad/s within a second). With it
+        removed the arm yields in the task directions only, and the self-motion stays
+        the mass-damping filter's, which already receives ``f_N = N tau_v``.
+        """
+        if not np.any(tau_v):
+            return tau_v
+        M = pin.crba(self._model, self._data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        N = self.nullspace.N
+        y = np.linalg.solve(M, tau_v)
+        y -= N.T @ (N @ y)
+        out: np.ndarray = M @ y
+        return out
