@@ -31,6 +31,7 @@ kernels = {
     "query_repulse": cc._proximity_repulsion_kernel(),
     "nullspace": cc._nullspace_kernel(),
     "spheres_batch": gc._build_batch_sphere_kernel(),
+    "capsules_cloud": gc._build_cloud_kernel(),
 }
 out = {}
 for name, k in kernels.items():

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from elbowroom.geometry.closest import dot, point_segment
+from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, cloud_kernel
 from elbowroom.geometry.shapes import PointCloud
 
 __all__ = ["DEFAULT_SPACING", "capsules_to_cloud_min", "point_to_cloud", "segments_to_cloud"]
@@ -183,6 +184,12 @@ def capsules_to_cloud_min(
     distance [m], the capsule index, the cloud point index and the closest
     point on that capsule's segment (3,). An empty cloud gives
     ``(inf, -1, -1, NaN)``.
+
+    With numba, up to :data:`~elbowroom.geometry.compiled.CLOUD_BRUTE_PAIRS`
+    capsule-point pairs are searched by a compiled brute force
+    (:func:`~elbowroom.geometry.compiled.cloud_kernel`: every point, no tree) and
+    larger clouds by the tree as above; both are exact, and may name different
+    points where two are equally near.
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -190,6 +197,20 @@ def capsules_to_cloud_min(
     k = A.shape[0]
     if len(cloud) == 0 or k == 0:
         return math.inf, -1, -1, np.full(3, np.nan)
+    if k * len(cloud) <= CLOUD_BRUTE_PAIRS:
+        kernel = cloud_kernel()
+        if kernel is not None:
+            ci, foot = np.empty(2, dtype=np.intp), np.empty(3)
+            d = kernel(
+                np.ascontiguousarray(A),
+                np.ascontiguousarray(B),
+                np.ascontiguousarray(radius),
+                np.ascontiguousarray(cloud.points),
+                ci,
+                foot,
+            )
+            if ci[0] >= 0:
+                return float(d), int(ci[0]), int(ci[1]), foot
     pts, tree = cloud.points, cloud.tree
     D = B - A
     smp = _Samples(A, D, spacing)

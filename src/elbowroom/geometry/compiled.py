@@ -312,3 +312,94 @@ def _build_batch_sphere_kernel() -> Any:
         return True
 
     return spheres_batch
+
+
+#: Largest ``capsules x points`` for which :func:`cloud_kernel` answers the arm-vs-cloud
+#: query by brute force (measured: ~1.5-6 ns per pair after the box test, against a
+#: k-d tree query's ~180 us of fixed cost; the two meet near 40,000 points on 4 capsules).
+CLOUD_BRUTE_PAIRS = 160_000
+
+
+def cloud_kernel() -> Any:
+    """The compiled brute-force arm-vs-cloud kernel, or None without numba (or switched off)."""
+    return _build_cloud_kernel() if numba_enabled() else None
+
+
+@functools.cache
+def _build_cloud_kernel() -> Any:
+    import math
+
+    ro2, ro1 = "Array(float64, 2, 'C', readonly=True)", "Array(float64, 1, 'C', readonly=True)"
+
+    @jit(f"float64({ro2}, {ro2}, {ro1}, {ro2}, intp[::1], float64[::1])")
+    def capsules_cloud(A, B, radius, pts, ci, foot):
+        """``min_c (dist(segment_c, cloud) - r_c)`` over every point, exactly.
+
+        Capsules ``A[c] -> B[c]`` (k, 3), radii (k,), points (M, 3). Returns the
+        signed distance (``inf`` if k or M is 0); ``ci = [capsule, point]`` (-1 if
+        none) and ``foot`` (3,) the closest point on that capsule's segment. A first
+        sweep over about 64 evenly strided points gives a bound; the full sweep then
+        skips every point outside the arm's bounding box grown by the bound plus the
+        largest radius, and every pair whose squared distance cannot beat it (no
+        square root). The first of equal minima in sweep order wins.
+        """
+        k = A.shape[0]
+        M = pts.shape[0]
+        ci[0] = -1
+        ci[1] = -1
+        foot[0] = foot[1] = foot[2] = math.nan
+        if k == 0 or M == 0 or B.shape[0] != k or radius.shape[0] != k:
+            return math.inf
+        D = np.empty((k, 3))
+        il = np.empty(k)
+        lo = np.full(3, math.inf)
+        hi = np.full(3, -math.inf)
+        rmax = 0.0
+        for c in range(k):
+            for a in range(3):
+                D[c, a] = B[c, a] - A[c, a]
+                lo[a] = min(lo[a], A[c, a], B[c, a])
+                hi[a] = max(hi[a], A[c, a], B[c, a])
+            L2 = D[c, 0] * D[c, 0] + D[c, 1] * D[c, 1] + D[c, 2] * D[c, 2]
+            il[c] = 1.0 / L2 if L2 > 1e-24 else 0.0
+            rmax = max(rmax, radius[c])
+        best = math.inf
+        stride = max(1, M // 64)
+        for sweep in range(2):
+            step = stride if sweep == 0 else 1
+            for i in range(0, M, step):
+                px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
+                reach = best + rmax
+                if (
+                    px < lo[0] - reach
+                    or px > hi[0] + reach
+                    or py < lo[1] - reach
+                    or py > hi[1] + reach
+                    or pz < lo[2] - reach
+                    or pz > hi[2] + reach
+                ):
+                    continue
+                for c in range(k):
+                    g = best + radius[c]  # the axis distance a point must beat
+                    if g < 0.0:
+                        continue
+                    gx, gy, gz = px - A[c, 0], py - A[c, 1], pz - A[c, 2]
+                    s = (gx * D[c, 0] + gy * D[c, 1] + gz * D[c, 2]) * il[c]
+                    if s < 0.0:
+                        s = 0.0
+                    elif s > 1.0:
+                        s = 1.0
+                    ex, ey, ez = gx - s * D[c, 0], gy - s * D[c, 1], gz - s * D[c, 2]
+                    e2 = ex * ex + ey * ey + ez * ez
+                    if e2 < g * g:
+                        d = math.sqrt(e2) - radius[c]
+                        if d < best:
+                            best = d
+                            ci[0] = c
+                            ci[1] = i
+                            foot[0] = A[c, 0] + s * D[c, 0]
+                            foot[1] = A[c, 1] + s * D[c, 1]
+                            foot[2] = A[c, 2] + s * D[c, 2]
+        return best
+
+    return capsules_cloud
