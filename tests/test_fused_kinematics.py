@@ -16,7 +16,7 @@ from elbowroom.control.fused import _helpers, _kinematics_kernel, chain_kinemati
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
-from elbowroom.geometry.shapes import Box, Sphere
+from elbowroom.geometry.shapes import Box, PointCloud, Sphere
 from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 pytestmark = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
@@ -199,6 +199,10 @@ def _case(name: str, obstacles: str, **opts: object):
     ]
     if obstacles == "box":
         spheres.append(Obstacle(Box(mid + np.array([0.3, 0.0, 0.0]), [0.02, 0.02, 0.02])))
+    if obstacles == "cloud":  # one moving cloud, driven into the repulsion's range
+        rng = np.random.default_rng(5)
+        pts = mid + np.array([0.0, 0.0, 0.1]) + 0.02 * rng.standard_normal((300, 3))
+        spheres = [Obstacle(PointCloud(pts), ConstantVelocity([0.0, 0.0, -0.06]))]
     obs = () if obstacles == "none" else obstacle_set(spheres)
     options = ControlOptions(**opts)  # type: ignore[arg-type]
     return robot, ref, q0, obs, options
@@ -212,6 +216,8 @@ def _case(name: str, obstacles: str, **opts: object):
         ("iiwa14", "none", {}),
         ("seed7", "box", {}),
         ("seed7", "spheres", {"emergency": Emergency(enabled=True)}),
+        ("seed7", "cloud", {}),
+        ("panda", "cloud", {}),
     ],
 )
 def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dict) -> None:
@@ -236,7 +242,7 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
 
     fused._fused.run = counted  # type: ignore[method-assign]
     q, dq = q0.copy(), np.zeros(robot.n)
-    emergency = False
+    emergency = forced = False
     for k in range(700):
         a = fused.step(k * 1e-3, q, dq, obs)
         b = plain.step(k * 1e-3, q, dq, obs)
@@ -252,11 +258,17 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
             b.info.saturated,
         )
         emergency |= a.info.emergency
+        forced = forced or bool(np.any(b.info.forces > 0))
         pa, pb = fused.last_proximity, plain.last_proximity
         assert (pa is None) == (pb is None)
         if pa is not None:
             np.testing.assert_array_equal(pa.capsule, pb.capsule)
             np.testing.assert_allclose(pa.point_arm, pb.point_arm, atol=1e-13)
+            np.testing.assert_allclose(pa.point_obstacle, pb.point_obstacle, atol=1e-13)
+            np.testing.assert_allclose(pa.normal, pb.normal, atol=1e-12)
+            np.testing.assert_allclose(pa.velocity_obstacle, pb.velocity_obstacle, atol=0)
+            np.testing.assert_array_equal(pa.link, pb.link)
+            np.testing.assert_array_equal(pa.joint, pb.joint)
         assert fused.nullspace.sigma_min == pytest.approx(plain.nullspace.sigma_min, rel=1e-12)
         ddq = robot.forward_dynamics(q, dq, b.tau, friction=False)
         dq = dq + ddq * 1e-3
@@ -267,6 +279,8 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
         assert ran == 699  # every step but the first
     if "emergency" in opts:
         assert emergency
+    if obstacles == "cloud":
+        assert forced  # the repulsion acted
 
 
 def test_fused_step_is_off_without_numba_or_for_changed_terms() -> None:

@@ -7,16 +7,18 @@ the obstacle query and repulsion, the null-space update and the acceleration.
 Each term is cheap; the Python between them is not. When numba is installed
 (a dependency, where it has a wheel) and the case is the common one — a chain of
 1-DoF revolute or prismatic joints, the r = 1 null space, the plain
-mass-damping law, obstacles absent or spheres only — :class:`FusedStep` runs
-the whole chain as one kernel:
+mass-damping law, obstacles absent, spheres only or one point cloud small
+enough for the brute-force cloud kernel — :class:`FusedStep` runs the whole
+chain as one kernel:
 
 1. forward kinematics of the joint placements (``oMi = oMi[parent] (M_i X(q_i))``,
    Pinocchio's own composition order), the world joint Jacobian (``data.J``),
    the end-effector pose, its world-aligned Jacobian and drift ``J' q'``
    (Pinocchio's classical acceleration at ``q'' = 0``);
 2. the task error ``[p_d - p; log(R_d R^T)]`` and the arm angle (SRS arms);
-3. the few-spheres query and the repulsion torque
+3. the few-spheres query, or the cloud query, and the repulsion torque
    (:func:`~elbowroom.geometry.compiled.sphere_kernel`,
+   :func:`~elbowroom.geometry.compiled.cloud_kernel`,
    :func:`~elbowroom.control.compiled.repulsion_kernel`);
 4. the null-space update and the acceleration
    (:func:`~elbowroom.control.compiled.nullspace_kernel`,
@@ -26,8 +28,9 @@ Pinocchio keeps the dynamics: the torque is its RNEA. The kinematics here are
 held to Pinocchio's by ``tests/test_step_fused.py`` (1e-14 on placements,
 Jacobians and drift, every built-in robot) and the step to the unfused one.
 Anything else (the first step, which orients the null space; other obstacle
-shapes; a degenerate sphere on a capsule axis; LAPACK not converging) takes
-the unfused path, which gives the same numbers.
+shapes, mixed sets, large clouds; a degenerate sphere or cloud point on a
+capsule axis; LAPACK not converging) takes the unfused path, which gives the
+same numbers.
 """
 
 from __future__ import annotations
@@ -39,7 +42,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.geometry.compiled import jit, numba_enabled
+from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, jit, numba_enabled
+from elbowroom.geometry.shapes import PointCloud
+from elbowroom.obstacles import ObstacleSet
 
 __all__ = ["FusedStep", "chain_kinematics", "fused_kernel", "kinematics_kernel"]
 
@@ -263,6 +268,7 @@ _frame: Any = None
 _log3: Any = None
 _arm_angle: Any = None
 _qr_update: Any = None
+_cloud: Any = None
 
 
 @functools.cache
@@ -272,10 +278,10 @@ def _fused_kernel() -> Any:
         _nullspace_kernel,
         _repulsion_kernel,
     )
-    from elbowroom.geometry.compiled import sphere_kernel
+    from elbowroom.geometry.compiled import _build_cloud_kernel, sphere_kernel
 
     global _update, _accelerate, _repulse, _spheres_few, _placements, _frame
-    global _log3, _arm_angle, _qr_update
+    global _log3, _arm_angle, _qr_update, _cloud
     _update = _nullspace_kernel()
     if _update is None:
         return None
@@ -284,12 +290,14 @@ def _fused_kernel() -> Any:
     _spheres_few = sphere_kernel()
     _placements, _frame = _kinematics_kernel()
     _log3, _arm_angle, _qr_update = _helpers()
+    _cloud = _build_cloud_kernel()
 
     @jit(
         "intc(float64, float64[::1], float64[::1], float64[:, ::1], float64[::1], "
         "float64[::1], float64[:, ::1], float64[:, ::1], float64[::1], float64, "
         "float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], intp[::1], "
-        "intc[::1], int8[::1], float64[::1], intp[:, ::1])",
+        "intc[::1], int8[::1], float64[::1], intp[:, ::1], "
+        "Array(float64, 2, 'C', readonly=True), float64[::1])",
     )
     def step(
         t,
@@ -311,11 +319,17 @@ def _fused_kernel() -> Any:
         jobs,
         R,
         I,
+        C,
+        cl,
     ):
-        """One step to ``q''``; returns 0, or 1 (degenerate sphere) / 2 (LAPACK) with no
-        state changed. ``W``/``IW``: the constants and scratch laid out by
-        :class:`FusedStep`; ``R``: this step's results (see :class:`FusedStep`)."""
-        n, m, k, mo = IW[0], IW[1], IW[2], P.shape[0]
+        """One step to ``q''``; returns 0, or 1 (degenerate sphere or cloud point) / 2
+        (LAPACK) with no state changed. ``W``/``IW``: the constants and scratch laid out
+        by :class:`FusedStep`; ``R``: this step's results (see :class:`FusedStep`).
+        The obstacles are the sphere rows ``P`` or, with ``cl[6] = 1``, one point cloud:
+        its home points ``C`` (M, 3), translated by ``cl[0:3]``, moving at ``cl[3:6]``."""
+        n, m, k, ms = IW[0], IW[1], IW[2], P.shape[0]
+        has_cloud = cl[6] > 0.0
+        mo = ms + 1 if has_cloud else ms
         o = IW[16:]
         M = W[o[0] : o[0] + 16 * n].reshape((n, 4, 4))
         axis = W[o[1] : o[1] + 3 * n].reshape((n, 3))
@@ -426,8 +440,42 @@ def _fused_kernel() -> Any:
                 for r in range(4):
                     for cc in range(4):
                         Hc[c, r, cc] = H[j, r, cc]
-            if not _spheres_few(Hc, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
-                return 1
+            if ms > 0:
+                if not _spheres_few(Hc, ends, inv_len2, radius, rsum, P, t, radii, ids, F, I):
+                    return 1
+            else:  # one cloud: the brute-force kernel on the capsule ends less its offset
+                A = np.empty((k, 3))
+                B = np.empty((k, 3))
+                for c in range(k):
+                    for r in range(3):
+                        xa = 0.0
+                        xb = 0.0
+                        for l4 in range(4):
+                            xa += Hc[c, r, l4] * ends[c, l4, 0]
+                            xb += Hc[c, r, l4] * ends[c, l4, 1]
+                        A[c, r] = xa - cl[r]
+                        B[c, r] = xb - cl[r]
+                ci = np.empty(2, dtype=np.intp)
+                foot = np.empty(3)
+                d = _cloud(A, B, radius, C, ci, foot)
+                c = ci[0]
+                if c < 0:
+                    return 1
+                ex = foot[0] - C[ci[1], 0]
+                ey = foot[1] - C[ci[1], 1]
+                ez = foot[2] - C[ci[1], 2]
+                dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+                if not dist > 1e-12:  # the point on the capsule's axis: the unfused path
+                    return 1
+                nrm = (ex / dist, ey / dist, ez / dist)
+                F[0, 0] = d
+                for r in range(3):
+                    F[0, 1 + r] = foot[r] - radius[c] * nrm[r] + cl[r]
+                    F[0, 4 + r] = C[ci[1], r] + cl[r]
+                    F[0, 7 + r] = nrm[r]
+                    F[0, 10 + r] = cl[3 + r]
+                for r in range(3):
+                    I[0, r] = ids[c, r]
             if IW[3] == 1:
                 _repulse(
                     F[:, 0],
@@ -777,6 +825,29 @@ class FusedStep:
         self._no_radii = np.zeros(0)
         self._base = 2 * n + 28
         self._no_I = np.zeros((0, 3), dtype=np.intp)
+        self._no_cloud = np.zeros((0, 3))
+        self._no_cloud.flags.writeable = False
+        self._no_cl = np.zeros(7)
+        self._cl = np.zeros(7)
+        self._cloud_pairs = CLOUD_BRUTE_PAIRS // max(1, k)
+
+    def _cloud_args(self, obstacles: Any, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(points, [offset, velocity, 1])`` when ``obstacles`` is an ObstacleSet of one
+        point cloud small enough for the brute-force kernel (and not empty); else None."""
+        if type(obstacles) is not ObstacleSet or len(obstacles) != 1:
+            return None
+        shape = obstacles.obstacles[0].shape
+        if type(shape) is not PointCloud or not 0 < len(shape) <= self._cloud_pairs:
+            return None
+        pts = shape.points
+        if not (pts.flags.c_contiguous and pts.dtype == np.float64):
+            return None
+        off, vel = obstacles.offsets(t)
+        cl = self._cl
+        cl[0:3] = off[0]
+        cl[3:6] = vel[0]
+        cl[6] = 1.0
+        return pts, cl
 
     @classmethod
     def build(cls, ctl: Any) -> FusedStep | None:
@@ -822,14 +893,20 @@ class FusedStep:
         ctl = self.ctl
         if not math.isfinite(t):  # the unfused path says what is wrong with it
             return None
+        C, cl = self._no_cloud, self._no_cl
         if obstacles is None or (isinstance(obstacles, (tuple, list)) and not obstacles):
             P, rsum, radii = self._no_rows, self._no_rsum, self._no_radii
         else:
             plan = ctl.geometry.sphere_plan(obstacles)
-            if plan is None:
-                return None
-            P, rsum, radii = plan.rows(obstacles, t), plan.radius_sum_array, plan.radii_array
-        mo = P.shape[0]
+            if plan is not None:
+                P, rsum, radii = plan.rows(obstacles, t), plan.radius_sum_array, plan.radii_array
+            else:
+                cloud = self._cloud_args(obstacles, t)
+                if cloud is None:
+                    return None
+                C, cl = cloud
+                P, rsum, radii = self._no_rows, self._no_rsum, self._no_radii
+        mo = P.shape[0] + int(cl[6] > 0.0)
         R = np.empty(self._base + 14 * mo + self.n * (2 * self.m + 1))
         I = np.empty((mo, 3), dtype=np.intp) if mo else self._no_I
         ns, sm = ctl.nullspace, ctl.selfmotion
@@ -854,6 +931,8 @@ class FusedStep:
                 ns._jobs,
                 R,
                 I,
+                C,
+                cl,
             )
         except TypeError:  # an argument of another layout (e.g. a strided q): unfused
             return None
