@@ -19,6 +19,10 @@ baseline / elbowroom (how many times faster). Figures:
   them; baseline: brute force over all points, vectorized numpy.
   ``elbowroom_us`` is the arm query (nearest capsule only);
   ``every_capsule_exact_us`` the pair-table kernel (every capsule's distance).
+- ``capsules_vs_cloud_2k``: the arm query against a 2,000-point surface cloud
+  (a camera frame's size): the compiled brute force with numba
+  (``tree_path_us``: the same query by the k-d tree path); baseline: numpy
+  brute force.
 - ``capsules_vs_boxes_7xM``: the whole arm query against M oriented boxes with
   the batched closed-form segment-box kernel; baseline: coal (GJK) per pair
   in a Python loop (``agrees_with_coal_m``: difference of the minima).
@@ -196,6 +200,22 @@ def main() -> None:
             max_abs_error_vs_brute_m=err,
         )
     out["capsules_vs_cloud_50k"] = cloud_out
+
+    # ---- capsules vs a camera-sized cloud (2,000 surface points): with numba the
+    # compiled brute force answers it (no tree), else the tree path
+    pts = surface_cloud(rng, 2_000)
+    cloud = PointCloud(pts)
+    _ = cloud.tree
+    cset = ObstacleSet([cloud])
+    small = median_us(lambda: geo.query(q, cset, 0.0), batches=15, per_batch=200)
+    with compiled_kernels(False):
+        small_tree = median_us(lambda: geo.query(q, cset, 0.0), batches=15, per_batch=100)
+    out["capsules_vs_cloud_2k"] = entry(
+        small,
+        median_us(lambda: brute_cloud(A, B, pts), batches=9, per_batch=20),
+        path="compiled" if numba_enabled() else "tree",
+        tree_path_us=round(small_tree, 2),
+    )
 
     # ---- capsules vs boxes
     def coal_loop(boxes: list[Box]) -> float:
