@@ -221,7 +221,32 @@ def test_emergency_yield_leaves_the_self_motion_to_the_filter(seed7: er.Robot) -
     J, N = seed7.jacobian(q), ctl.nullspace.N
     for _ in range(5):
         tau_v = rng.normal(size=7) * 20.0
-        y = np.linalg.solve(M, ctl._yield_torque(q, tau_v))
+        y = ctl._yield_acceleration(q, tau_v)
         assert np.abs(N @ y).max() < 1e-10
         np.testing.assert_allclose(J @ y, J @ np.linalg.solve(M, tau_v), atol=1e-9)
-    assert not ctl._yield_torque(q, np.zeros(7)).any()
+    assert not ctl._yield_acceleration(q, np.zeros(7)).any()
+
+
+def test_joint_velocity_limits_hold_the_acceleration(seed7: er.Robot) -> None:
+    """Where q' + q'' h would pass dq_max the acceleration is held to reach it exactly;
+    elsewhere q'' is untouched (the same array), and the step says saturated."""
+    ctl = InverseDynamicsController(seed7, line_from(seed7, Q0, [0.05, 0.0, 0.0], 2.0))
+    lim, h = seed7.dq_max, ctl.period
+    dq = np.array([1.99, -1.99, 0.5, 0.0, 1.0, -1.0, 0.0]) * lim / 2.0
+    ddq = np.array([50.0, -50.0, 50.0, -50.0, 3.0, -3.0, 0.0])
+    out, hit = ctl._limit_velocity(dq, ddq)
+    assert hit
+    np.testing.assert_allclose(out[:2], [(lim[0] - dq[0]) / h, (-lim[1] - dq[1]) / h])
+    np.testing.assert_array_equal(out[2:], ddq[2:])
+    np.testing.assert_allclose(np.abs(dq + out * h)[:2], lim[:2])
+    calm = np.array([1.0, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    same, hit = ctl._limit_velocity(np.zeros(7), calm)
+    assert same is calm and not hit
+    # In a step: a state at the limit, pushed beyond by the reference, is flagged.
+    ctl.reset(Q0)
+    cmd = ctl.step(0.0, Q0, np.full(7, 2.5) * np.sign(lim), ())
+    assert cmd.info.saturated
+    with_limits = ControlOptions(saturate=False)
+    free = InverseDynamicsController(seed7, line_from(seed7, Q0, [0.05, 0.0, 0.0], 2.0), with_limits)
+    free.reset(Q0)
+    assert not free.step(0.0, Q0, np.zeros(7), ()).info.saturated

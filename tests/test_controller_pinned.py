@@ -1,5 +1,7 @@
 """Pinned controller outputs: every controller's step, on fixed states, against values
-recorded from the code as it was before the hot-path optimizations (tests/data/controller_pinned.npz).
+recorded from the code as it was before the hot-path optimizations (tests/data/controller_pinned.npz),
+re-recorded only for the deliberate changes of behaviour the CHANGELOG lists (the
+emergency's yield without its null-space part; joint velocity limits).
 
 Each case is a closed loop whose states are rebuilt from the *recorded* commands
 (the plant integrates the pinned torque, or follows the pinned position command),
@@ -328,31 +330,31 @@ def test_step_outputs_are_pinned(
 LITERAL = {
     ("bench", 300): {
         "cmd_tau": [
-            0.816858122048707,
-            -16.772500699651356,
-            1.3988278727548824,
-            -4.397002729345861,
-            -0.2391651433830131,
-            -0.4710748611536827,
-            3.932418264749724e-06,
+            1.6133272819751696,
+            -14.166452137776163,
+            2.0745139656142557,
+            -5.496731467550506,
+            -0.2631340058395,
+            -0.37480829267859656,
+            -1.6082195757691493e-05,
         ],
-        "f_N": [1.6299031149970054],
-        "distances": [0.030888448266897864, 0.06256509035555345],
-        "forces": [74.24737520498894, 0.0],
-        "dx_N": [2.5809754210737346],
+        "f_N": [2.038173967607354],
+        "distances": [0.027804901213874605, 0.09292755634768425],
+        "forces": [95.78929390355138, 0.0],
+        "dx_N": [1.5876533700266826],
     },
     ("emergency", 125): {  # in emergency, saturated, repulsion in joint space
         "cmd_tau": [
-            56.10749855111309,
-            -78.41983083460299,
-            -25.72449031208337,
+            64.97618523690383,
+            -100.0,
+            -20.57737761897419,
             60.0,
-            1.282994955183507,
-            -0.030013789874335894,
-            -1.9777441554397515e-05,
+            1.3168575729423813,
+            -7.031470563065643,
+            -8.658063814729645e-06,
         ],
-        "f_N": [2.7812949912850655],
-        "distances": [0.0035100783492381382],
+        "f_N": [2.760936263178112],
+        "distances": [0.0033006356607452186],
         "forces": [480.0],
     },
 }

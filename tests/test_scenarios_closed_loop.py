@@ -96,11 +96,12 @@ def test_unavoidable_stops_without_contact_and_completes(tmp: Path) -> None:
     assert emergency.any() and not emergency[-1], "it left the emergency"
     assert m["ee_error_static_max_m"] <= STATIC_MAX_M
     # The arm yields in the task directions; the elbow is not flung round (it was, by
-    # ~170 degrees at up to 11 rad/s, while the yield also pushed the null space).
+    # ~170 degrees at up to 11 rad/s, while the yield also pushed the null space). The
+    # joints keep their velocity limits (2 rad/s); holding a joint at its limit moves the
+    # elbow a little (measured: 25 degrees).
     psi = np.unwrap(np.asarray(log.psi))
-    assert np.abs(np.degrees(psi - psi[0])).max() < 15.0
-    # measured 4.4 rad/s: above the 2 rad/s joint limit, the yield is not velocity-limited
-    assert np.abs(np.asarray(log.dq)).max() < 6.0
+    assert np.abs(np.degrees(psi - psi[0])).max() < 45.0
+    assert np.abs(np.asarray(log.dq)).max() <= 2.0 * 1.01
 
 
 def test_seed_on_the_ideal_plant_and_agreement_with_mujoco(tmp: Path) -> None:

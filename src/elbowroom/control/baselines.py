@@ -104,11 +104,9 @@ class GradientProjection(InverseDynamicsController):
         # lambda such that N^T lambda = P k_v (q'_0 - q') - N' q' contributions.
         return self.k_v * (N @ (dq0 - dq)) - ns.N_dot @ dq
 
-    def _torque(
-        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray
-    ) -> np.ndarray:
+    def _joint_acceleration(self, q: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
         # No virtual force in joint space: the method acts through q'_0 alone.
-        return super()._torque(q, dq, ddq, np.zeros(self.n))
+        return ddq
 
 
 class VelocityDamperQP(VelocityController):

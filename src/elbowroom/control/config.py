@@ -168,7 +168,13 @@ class Emergency:
 
 @dataclass(frozen=True)
 class ControlOptions:
-    """Everything a controller is built with besides the robot and the reference."""
+    """Everything a controller is built with besides the robot and the reference.
+
+    ``saturate``: keep the commands within the robot's limits and flag the step when
+    they bind — torque controllers hold the joint acceleration so that no joint passes
+    ``dq_max`` in the next period, then clip the torque to ``tau_max``; velocity
+    controllers scale the joint velocity command down to ``dq_max``.
+    """
 
     period: float = 0.001
     task: str | None = None

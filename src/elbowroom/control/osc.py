@@ -122,6 +122,10 @@ class RedundancyController(Controller):
         self._srs = robot._srs_frames
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
         self._tau_max_list: list[float] = self._tau_max.tolist()
+        finite = np.isfinite(robot.dq_max)
+        self._dq_max_list: list[float] | None = (
+            np.where(finite, robot.dq_max, np.inf).tolist() if finite.any() else None
+        )
         self._zero = np.zeros(self.n)
         self._err = np.empty(6)
         self._friction = bool(np.any(robot.viscous) or np.any(robot.coulomb))
@@ -555,15 +559,47 @@ class InverseDynamicsController(RedundancyController):
         psi: float,
         ee_error: float | None = None,
     ) -> Command:
-        """The step from ``q''``: torque, clipping, the command and its StepInfo
-        (``ee_error``: ``|e_p|`` when known, else computed from ``err``)."""
-        tau = self._torque(q, dq, ddq, tau_v)
+        """The step from ``q''``: torque, limits, the command and its StepInfo
+        (``ee_error``: ``|e_p|`` when known, else computed from ``err``).
+
+        With ``saturate`` the joint acceleration is first held to what keeps next
+        period's velocity within ``dq_max`` (:meth:`_limit_velocity`), then the torque
+        clipped to ``tau_max``; either flags the step ``saturated``."""
+        a = self._joint_acceleration(q, ddq, tau_v)
         saturated = False
+        if self.options.saturate:
+            a, saturated = self._limit_velocity(dq, a)
+        tau = self._torque(q, dq, a)
         if self.options.saturate and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
         info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated, ee_error)
         return torque_command(tau, info)
+
+    def _limit_velocity(self, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``(q'', limited)``: each joint's acceleration held to
+        ``(+-dq_max - q') / period`` where ``q' + q'' period`` would pass ``dq_max``.
+
+        A joint at its velocity limit then keeps it (and one beyond it is brought back
+        within a period, as far as the torque limits allow); the others, and every
+        joint below its limit, keep the step's ``q''``. The task and the null space are
+        only disturbed while a joint is at its limit.
+        """
+        lim = self._dq_max_list
+        if lim is None:
+            return ddq, False
+        h = self.period
+        v, a = dq.tolist(), ddq.tolist()
+        hit = False
+        for i, vi in enumerate(v):
+            nxt = vi + a[i] * h
+            if nxt > lim[i]:
+                a[i] = (lim[i] - vi) / h
+                hit = True
+            elif nxt < -lim[i]:
+                a[i] = (-lim[i] - vi) / h
+                hit = True
+        return (np.array(a), True) if hit else (ddq, False)
 
     def _null_acceleration(
         self,
@@ -577,21 +613,25 @@ class InverseDynamicsController(RedundancyController):
         """``lambda`` (r,): the mass-damping self-motion law."""
         return self.selfmotion.acceleration(f_N, dx_N, self.nullspace.N_dot @ dq, self.period)
 
-    def _torque(
-        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray
-    ) -> np.ndarray:
-        """``M q'' + C q' + G`` by RNEA, plus known friction, plus ``tau_v`` in emergency."""
+    def _torque(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """``M q'' + C q' + G`` by RNEA, plus known friction."""
         tau = pin.rnea(self._model, self._data, q, dq, ddq).copy()
         if self._friction:
             tau += self.robot.viscous * dq + self.robot.coulomb * np.tanh(
                 dq / self.robot.coulomb_eps
             )
-        if self.emergency.active and self.options.emergency.joint_space_repulsion:
-            tau += self._yield_torque(q, tau_v)
         return tau
 
-    def _yield_torque(self, q: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
-        """The emergency's joint-space repulsion: ``M (I - N^T N) M^-1 tau_v``.
+    def _joint_acceleration(self, q: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
+        """The step's ``q''``, plus the emergency's yield (:meth:`_yield_acceleration`)
+        while in emergency with ``joint_space_repulsion``."""
+        if self.emergency.active and self.options.emergency.joint_space_repulsion:
+            return ddq + self._yield_acceleration(q, tau_v)
+        return ddq
+
+    def _yield_acceleration(self, q: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
+        """The emergency's joint-space repulsion as an acceleration: ``(I - N^T N) M^-1 tau_v``
+        (the torque ``M (I - N^T N) M^-1 tau_v``).
 
         ``tau_v`` itself would add the acceleration ``M^-1 tau_v``, whose null-space
         part ``N^T N M^-1 tau_v`` no term of the step accounts for (``N`` is
@@ -601,11 +641,10 @@ class InverseDynamicsController(RedundancyController):
         the mass-damping filter's, which already receives ``f_N = N tau_v``.
         """
         if not np.any(tau_v):
-            return tau_v
+            return np.zeros(self.n)
         M = pin.crba(self._model, self._data, q)
         M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
         N = self.nullspace.N
-        y = np.linalg.solve(M, tau_v)
+        y: np.ndarray = np.linalg.solve(M, tau_v)
         y -= N.T @ (N @ y)
-        out: np.ndarray = M @ y
-        return out
+        return y
