@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 import elbowroom as er
+from elbowroom.bench.cases import sphere_specs
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import numba_enabled
 from elbowroom.geometry.shapes import Sphere
@@ -53,25 +54,22 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
     ref = er.plan_line(start, end, steps * 1e-3)
     ctl = InverseDynamicsController(robot, ref)
     ctl.reset(q0)
-    # Two spheres drifting near the middle of the arm (one inside d_safe).
-    a, b, _ = robot.capsules_world(q0)
-    mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
+    # The two moving spheres of `elbowroom bench` (elbowroom.bench.cases): the first
+    # 3 cm from the middle link (inside d_safe) and closing in, the second 20 cm away.
     obs = obstacle_set(
         [
-            Obstacle(
-                Sphere(mid + np.array([0.0, 0.0, 0.11]), 0.03), ConstantVelocity([0.0, 0.004, 0.0])
-            ),
-            Obstacle(
-                Sphere(mid + np.array([0.0, 0.2, 0.0]), 0.03), ConstantVelocity([0.003, 0.0, 0.0])
-            ),
+            Obstacle(Sphere(s.center, s.radius), ConstantVelocity(s.velocity))
+            for s in sphere_specs(robot, q0, 2)
         ]
     )
     q, dq = q0.copy(), np.zeros(robot.n)
     times = np.empty(steps)
+    closest = float("inf")
     for k in range(steps):
         t0 = time.perf_counter()
         cmd = ctl.step(k * 1e-3, q, dq, obs)
         times[k] = time.perf_counter() - t0
+        closest = min(closest, float(cmd.info.distances.min()))
         # A plausible moving state: integrate the commanded acceleration (model = plant).
         ddq = robot.forward_dynamics(q, dq, cmd.tau, friction=False)
         dq = dq + ddq * 1e-3
@@ -152,7 +150,7 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
         "step_p99_us": round(float(np.percentile(times, 99)), 1),
         "share_of_1ms": round(total / 1000, 3),
         **{k: round(v, 1) for k, v in parts.items()},
-        "min_distance_m": round(float(cmd.info.distances.min()), 4),
+        "min_distance_m": round(closest, 4),  # over the run
     }
 
 

@@ -642,9 +642,10 @@ class InverseDynamicsController(RedundancyController):
         """
         if not np.any(tau_v):
             return np.zeros(self.n)
-        M = pin.crba(self._model, self._data, q)
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        model, data = self._model, self._data
+        pin.crba(model, data, q)
+        pin.cholesky.decompose(model, data)  # the tree's sparse Cholesky of M: ~1 us
+        y: np.ndarray = pin.cholesky.solve(model, data, np.asarray(tau_v, dtype=float))
         N = self.nullspace.N
-        y: np.ndarray = np.linalg.solve(M, tau_v)
         y -= N.T @ (N @ y)
         return y
