@@ -565,12 +565,19 @@ class InverseDynamicsController(RedundancyController):
         With ``saturate`` the joint acceleration is first held to what keeps next
         period's velocity within ``dq_max`` (:meth:`_limit_velocity`), then the torque
         clipped to ``tau_max``; either flags the step ``saturated``."""
-        a = self._joint_acceleration(q, ddq, tau_v)
+        a = self._joint_acceleration(q, ddq, tau_v) if self.emergency.active else ddq
         saturated = False
-        if self.options.saturate:
-            a, saturated = self._limit_velocity(dq, a)
+        limits = self.options.saturate
+        lim = self._dq_max_list
+        if limits and lim is not None:
+            h = self.period
+            for v, acc, li in zip(dq.tolist(), a.tolist(), lim):  # the check, as floats
+                x = v + acc * h
+                if x > li or x < -li:
+                    a, saturated = self._limit_velocity(dq, a)
+                    break
         tau = self._torque(q, dq, a)
-        if self.options.saturate and self._exceeds(tau.tolist(), self._tau_max_list):
+        if limits and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
         info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated, ee_error)

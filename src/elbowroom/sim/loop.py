@@ -215,6 +215,11 @@ def simulate(
     velocity_mode = controller.mode == "velocity"
     codes = {status: STATUS_CODES.get(status.value, -1) for status in Status}
     delay = options.delay
+    ndarray = np.ndarray
+    rows: list[tuple[Any, ...]] = []
+    add_row = rows.append
+    d_seen = f_v = f_N = dx_N = log.d_seen
+    widths: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
     try:
         if bar is not None:
             bar.start()
@@ -262,18 +267,42 @@ def simulate(
             log.x_d[k] = info.x_d
             if k == 0:
                 log = _size_controller_columns(log, info)
-            _put(log.d_seen, k, info.distances, np.inf)
-            _put(log.f_v, k, info.forces, 0.0)
-            _put(log.f_N, k, info.f_N, 0.0)
-            _put(log.dx_N, k, info.dx_N, 0.0)
-            log.emergency[k] = info.emergency
-            log.saturated[k] = info.saturated
-            log.finished[k] = controller.finished
-            log.speed[k] = info.speed
-            log.traj_time[k] = info.tau
-            log.status[k] = codes.get(info.status, -1)
-            log.contacts[k] = len(plant.contacts())
-            log.step_time[k] = elapsed
+                d_seen, f_v, f_N, dx_N = log.d_seen, log.f_v, log.f_N, log.dx_N
+                widths = (d_seen.shape[1:], f_N.shape[1:])
+            # The common case first: arrays of the columns' widths, one assignment each.
+            v = info.distances
+            if type(v) is ndarray and v.shape == widths[0]:
+                d_seen[k] = v
+            else:
+                _put(d_seen, k, v, np.inf)
+            v = info.forces
+            if type(v) is ndarray and v.shape == widths[0]:
+                f_v[k] = v
+            else:
+                _put(f_v, k, v, 0.0)
+            v = info.f_N
+            if type(v) is ndarray and v.shape == widths[1]:
+                f_N[k] = v
+            else:
+                _put(f_N, k, v, 0.0)
+            v = info.dx_N
+            if type(v) is ndarray and v.shape == widths[1]:
+                dx_N[k] = v
+            else:
+                _put(dx_N, k, v, 0.0)
+            # The scalar columns as one tuple per row, written into the log after the loop.
+            add_row(
+                (
+                    info.emergency,
+                    info.saturated,
+                    controller.finished,
+                    info.speed,
+                    info.tau,
+                    codes.get(info.status, -1),
+                    len(plant.contacts()),
+                    elapsed,
+                )
+            )
             done = k + 1
             if bar is not None and (k % 200 == 0 or done == steps):
                 bar.update(task, completed=done * period)
@@ -285,6 +314,7 @@ def simulate(
         if bar is not None:
             bar.stop()
     log.wall_time = time.perf_counter() - wall0
+    _write_scalars(log, rows)
     log.truncate(done)
     q_end, dq_end = plant.state()
     log.q_end, log.dq_end = q_end, dq_end
@@ -295,6 +325,29 @@ def simulate(
         log.error = f"{log.error}; " if log.error else ""
         log.error += f"finalize failed: {note}"
     return log
+
+
+#: The scalar columns, in the order of the loop's row tuples.
+_SCALAR_COLUMNS = (
+    "emergency",
+    "saturated",
+    "finished",
+    "speed",
+    "traj_time",
+    "status",
+    "contacts",
+    "step_time",
+)
+
+
+def _write_scalars(log: SimLog, rows: list[tuple[Any, ...]]) -> None:
+    """Write the loop's per-row scalar tuples into the log's first ``len(rows)`` rows."""
+    if not rows:
+        return
+    columns = list(zip(*rows, strict=True))
+    for name, values in zip(_SCALAR_COLUMNS, columns, strict=True):
+        arr = getattr(log, name)
+        arr[: len(rows)] = np.asarray(values, dtype=arr.dtype)
 
 
 def _size_controller_columns(log: SimLog, info: Any) -> SimLog:
