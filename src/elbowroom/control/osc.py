@@ -571,7 +571,7 @@ class InverseDynamicsController(RedundancyController):
         lim = self._dq_max_list
         if limits and lim is not None:
             h = self.period
-            for v, acc, li in zip(dq.tolist(), a.tolist(), lim):  # the check, as floats
+            for v, acc, li in zip(dq.tolist(), a.tolist(), lim, strict=True):  # as floats
                 x = v + acc * h
                 if x > li or x < -li:
                     a, saturated = self._limit_velocity(dq, a)
