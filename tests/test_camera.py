@@ -234,3 +234,26 @@ def test_bad_camera_poses() -> None:
         Camera.look_at([0, 0, 0], [0, 0, 1])
     with pytest.raises(InputError, match="k"):
         cam().frame(-1, [])
+
+
+def test_capsule_culling_changes_no_hit() -> None:
+    """ray_capsule tests only the rays that meet the capsule's bounding ball: the same
+    rays hit as when every ray is tested, at the same range to rounding (the matrix
+    products run on fewer rows), the camera inside the ball or the capsule included."""
+    from elbowroom.geometry.raycast import _ray_capsule_all, ray_capsule
+
+    rng = np.random.default_rng(11)
+    D = rng.normal(size=(4000, 3))
+    D /= np.linalg.norm(D, axis=1)[:, None]
+    hits = 0
+    for i in range(300):
+        a = rng.normal(size=3) * 0.5
+        b = a + rng.normal(size=3) * 0.3 * (i % 10 != 0)  # some zero-length capsules
+        r = float(rng.uniform(0.01, 0.1))
+        o = rng.normal(size=3) * 0.3 if i % 3 else a + 0.5 * (b - a)  # some from inside
+        culled, every = ray_capsule(o, D, a, b, r), _ray_capsule_all(o, D, a, b, r)
+        hit = np.isfinite(every)
+        np.testing.assert_array_equal(np.isfinite(culled), hit)
+        np.testing.assert_allclose(culled[hit], every[hit], rtol=1e-12, atol=1e-14)
+        hits += int(hit.sum())
+    assert hits > 10_000

@@ -37,8 +37,29 @@ def ray_capsule(
 
     The capsule is the union of the end balls and the cylinder side between
     them; the first hit of a union is the least of the parts' first hits (the
-    flat cylinder ends lie inside the balls, so they never come first).
+    flat cylinder ends lie inside the balls, so they never come first). Only
+    the rays that meet the capsule's bounding ball (centre ``(a + b) / 2``,
+    radius ``|b - a| / 2 + radius``, which contains it) are tested: a camera
+    frame's capsule covers a few per cent of its pixels.
     """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    half = 0.5 * float(np.sqrt((b - a) @ (b - a)))
+    oc = o - 0.5 * (a + b)
+    bb = D @ oc
+    R = half + radius
+    disc = bb * bb - (float(oc @ oc) - R * R * (1.0 + 1e-9) - 1e-12)
+    near = np.flatnonzero((disc >= 0.0) & (np.sqrt(np.maximum(disc, 0.0)) - bb > T_MIN))
+    t = np.full(D.shape[0], np.inf)
+    if near.size:
+        t[near] = _ray_capsule_all(o, D[near], a, b, radius)
+    return t
+
+
+def _ray_capsule_all(
+    o: np.ndarray, D: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float
+) -> np.ndarray:
+    """:func:`ray_capsule` for every ray of ``D``, no culling."""
     t = np.minimum(ray_sphere(o, D, a, radius), ray_sphere(o, D, b, radius))
     ab = b - a
     L = float(np.sqrt(ab @ ab))
