@@ -568,14 +568,8 @@ class InverseDynamicsController(RedundancyController):
         a = self._joint_acceleration(q, ddq, tau_v) if self.emergency.active else ddq
         saturated = False
         limits = self.options.saturate
-        lim = self._dq_max_list
-        if limits and lim is not None:
-            h = self.period
-            for v, acc, li in zip(dq.tolist(), a.tolist(), lim, strict=True):  # as floats
-                x = v + acc * h
-                if x > li or x < -li:
-                    a, saturated = self._limit_velocity(dq, a)
-                    break
+        if limits:
+            a, saturated = self._limit_velocity(dq, a)
         tau = self._torque(q, dq, a)
         if limits and self._exceeds(tau.tolist(), self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
@@ -596,15 +590,15 @@ class InverseDynamicsController(RedundancyController):
         if lim is None:
             return ddq, False
         h = self.period
-        v, a = dq.tolist(), ddq.tolist()
+        a = ddq.tolist()  # as floats: cheaper than numpy on 7 numbers
         hit = False
-        for i, vi in enumerate(v):
-            nxt = vi + a[i] * h
-            if nxt > lim[i]:
-                a[i] = (lim[i] - vi) / h
+        for i, (v, li) in enumerate(zip(dq.tolist(), lim, strict=True)):
+            x = v + a[i] * h
+            if x > li:
+                a[i] = (li - v) / h
                 hit = True
-            elif nxt < -lim[i]:
-                a[i] = (-lim[i] - vi) / h
+            elif x < -li:
+                a[i] = (-li - v) / h
                 hit = True
         return (np.array(a), True) if hit else (ddq, False)
 
@@ -630,9 +624,9 @@ class InverseDynamicsController(RedundancyController):
         return tau
 
     def _joint_acceleration(self, q: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
-        """The step's ``q''``, plus the emergency's yield (:meth:`_yield_acceleration`)
-        while in emergency with ``joint_space_repulsion``."""
-        if self.emergency.active and self.options.emergency.joint_space_repulsion:
+        """In emergency (:meth:`_finish` calls it then only): the step's ``q''`` plus the
+        yield (:meth:`_yield_acceleration`) with ``joint_space_repulsion``."""
+        if self.options.emergency.joint_space_repulsion:
             return ddq + self._yield_acceleration(q, tau_v)
         return ddq
 
