@@ -215,11 +215,8 @@ def simulate(
     velocity_mode = controller.mode == "velocity"
     codes = {status: STATUS_CODES.get(status.value, -1) for status in Status}
     delay = options.delay
-    ndarray = np.ndarray
     rows: list[tuple[Any, ...]] = []
     add_row = rows.append
-    d_seen = f_v = f_N = dx_N = log.d_seen
-    widths: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
     try:
         if bar is not None:
             bar.start()
@@ -267,29 +264,10 @@ def simulate(
             log.x_d[k] = info.x_d
             if k == 0:
                 log = _size_controller_columns(log, info)
-                d_seen, f_v, f_N, dx_N = log.d_seen, log.f_v, log.f_N, log.dx_N
-                widths = (d_seen.shape[1:], f_N.shape[1:])
-            # The common case first: arrays of the columns' widths, one assignment each.
-            v = info.distances
-            if type(v) is ndarray and v.shape == widths[0]:
-                d_seen[k] = v
-            else:
-                _put(d_seen, k, v, np.inf)
-            v = info.forces
-            if type(v) is ndarray and v.shape == widths[0]:
-                f_v[k] = v
-            else:
-                _put(f_v, k, v, 0.0)
-            v = info.f_N
-            if type(v) is ndarray and v.shape == widths[1]:
-                f_N[k] = v
-            else:
-                _put(f_N, k, v, 0.0)
-            v = info.dx_N
-            if type(v) is ndarray and v.shape == widths[1]:
-                dx_N[k] = v
-            else:
-                _put(dx_N, k, v, 0.0)
+            _put(log.d_seen, k, info.distances, np.inf)
+            _put(log.f_v, k, info.forces, 0.0)
+            _put(log.f_N, k, info.f_N, 0.0)
+            _put(log.dx_N, k, info.dx_N, 0.0)
             # The scalar columns as one tuple per row, written into the log after the loop.
             add_row(
                 (
