@@ -231,14 +231,19 @@ def print_report(doc: dict[str, Any], console: Console) -> None:
             _f(_ratio(f["median_us"], step_of.get(name)), ".3f"),
         )
     panda = doc.get("panda_step_us_median")
-    for r in doc["peers"]["qp_dampers"]:
+
+    def peer_row(what: str, r: dict[str, Any]) -> None:
+        """A peer's row on the Panda, with its ratio to elbowroom's Panda step."""
         peers.add_row(
-            "qp_dampers (elbowroom QP)",
+            what,
             f"panda, {_spheres(r['count'])}",
             _f(r["median_us"]),
             _f(r["p99_us"]),
             _f(_ratio(r["median_us"], panda), ".1f"),
         )
+
+    for r in doc["peers"]["qp_dampers"]:
+        peer_row("qp_dampers (elbowroom QP)", r)
     neo = doc["peers"]["neo"]
     if not neo["available"]:
         peers.add_row(
@@ -246,22 +251,10 @@ def print_report(doc: dict[str, Any], console: Console) -> None:
         )
     else:
         for r in neo["cases"]:
-            peers.add_row(
-                "NEO (Robotics Toolbox)",
-                f"panda, {_spheres(r['count'])}",
-                _f(r["median_us"]),
-                _f(r["p99_us"]),
-                _f(_ratio(r["median_us"], panda), ".1f"),
-            )
+            peer_row("NEO (Robotics Toolbox)", r)
         same = neo.get("same_distances")
         if same:
-            peers.add_row(
-                "NEO, di/ds = d_safe/d_lim",
-                "panda, 2 spheres",
-                _f(same["median_us"]),
-                _f(same["p99_us"]),
-                _f(_ratio(same["median_us"], panda), ".1f"),
-            )
+            peer_row("NEO, di/ds = d_safe/d_lim", same)
     console.print(peers)
 
     sims = Table(title="simulation real-time factor (simulated / wall time)")

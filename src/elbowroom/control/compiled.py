@@ -94,6 +94,18 @@ def _repulsion_kernel() -> Any:
     return repulse
 
 
+#: ``dgesvd`` of SciPy's Cython LAPACK table as a numba external function: the kernels
+#: call it by a symbol name registered in every process (:func:`_lapack_dgesvd`), not
+#: by an address, so that they can be cached on disk. A module global, as are the
+#: kernels that other kernels call (``_update``, ``_accelerate``, ...): numba keys its disk
+#: cache on the pickled closure, and a dispatcher or external function pickles afresh
+#: in every process.
+_dgesvd: Any = None
+_update: Any = None
+_accelerate: Any = None
+_spheres_few: Any = None
+_repulse: Any = None
+
 def proximity_repulsion_kernel() -> Any:
     """:func:`_proximity_repulsion_kernel`, or None without numba (or switched off)."""
     return _proximity_repulsion_kernel() if numba_enabled() else None
@@ -147,17 +159,6 @@ def nullspace_kernel() -> Any:
     return _nullspace_kernel() if numba_enabled() else None
 
 
-#: ``dgesvd`` of SciPy's Cython LAPACK table as a numba external function: the kernels
-#: call it by a symbol name registered in every process (:func:`_lapack_dgesvd`), not
-#: by an address, so that they can be cached on disk. A module global, as are the
-#: kernels that other kernels call (``_update``, ``_accelerate``, ...): numba keys its disk
-#: cache on the pickled closure, and a dispatcher or external function pickles afresh
-#: in every process.
-_dgesvd: Any = None
-_update: Any = None
-_accelerate: Any = None
-_spheres_few: Any = None
-_repulse: Any = None
 #: The symbol :func:`_lapack_dgesvd` registers.
 DGESVD_SYMBOL = "elbowroom_scipy_dgesvd"
 
