@@ -73,10 +73,13 @@ def test_null_space_is_exact_and_continuous(
 
 
 def test_task_acceleration_equals_inner_loop_demand(seed7: er.Robot) -> None:
-    """With repulsion acting in the null space, J q'' + h = x''* to 1e-9 (plant = model)."""
+    """With repulsion acting in the null space, J q'' + h = x''* to 1e-9 (plant = model).
+
+    The random joint speeds close on the obstacle at up to ~0.1 m/s: speed-and-separation
+    monitoring would (rightly) stop the reference, so it is off here, as in the seed."""
     q = Q0.copy()
     ref = line_from(seed7, q, [0.05, 0.0, 0.0], 2.0)
-    ctl = InverseDynamicsController(seed7, ref)
+    ctl = InverseDynamicsController(seed7, ref, ControlOptions(emergency=Emergency(ssm=False)))
     ctl.reset(q)
     obs = obstacle_set([beside_elbow(seed7, q, 0.03)])
     rng = np.random.default_rng(0)
@@ -222,7 +225,8 @@ def test_emergency_yield_leaves_the_self_motion_to_the_filter(seed7: er.Robot) -
     for _ in range(5):
         tau_v = rng.normal(size=7) * 20.0
         y = ctl._yield_acceleration(q, tau_v)
-        assert np.abs(N @ y).max() < 1e-10
+        # N y = 0 up to rounding: relative to |y| (its size follows M^-1 tau_v)
+        assert np.abs(N @ y).max() < 1e-13 * max(1.0, float(np.abs(y).max()))
         np.testing.assert_allclose(J @ y, J @ np.linalg.solve(M, tau_v), atol=1e-9)
     assert not ctl._yield_acceleration(q, np.zeros(7)).any()
 
@@ -234,14 +238,14 @@ def test_joint_velocity_limits_hold_the_acceleration(seed7: er.Robot) -> None:
     lim, h = seed7.dq_max, ctl.period
     dq = np.array([1.99, -1.99, 0.5, 0.0, 1.0, -1.0, 0.0]) * lim / 2.0
     ddq = np.array([50.0, -50.0, 50.0, -50.0, 3.0, -3.0, 0.0])
-    out, hit = ctl._limit_velocity(dq, ddq)
-    assert hit
+    out, hit, guard = ctl._limit_velocity(dq, ddq)
+    assert hit and not guard
     np.testing.assert_allclose(out[:2], [(lim[0] - dq[0]) / h, (-lim[1] - dq[1]) / h])
     np.testing.assert_array_equal(out[2:], ddq[2:])
     np.testing.assert_allclose(np.abs(dq + out * h)[:2], lim[:2])
     calm = np.array([1.0, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0])
-    same, hit = ctl._limit_velocity(np.zeros(7), calm)
-    assert same is calm and not hit
+    same, hit, guard = ctl._limit_velocity(np.zeros(7), calm, Q0)
+    assert same is calm and not hit and not guard
     # In a step: a state at the limit, pushed beyond by the reference, is flagged.
     ctl.reset(Q0)
     cmd = ctl.step(0.0, Q0, np.full(7, 2.5) * np.sign(lim), ())

@@ -25,7 +25,18 @@ from elbowroom.scenario import (
 )
 from elbowroom.sim.setup import build_runs, build_setup
 
-BUILTINS = ("seed", "crossing", "two_obstacles", "point_cloud", "unavoidable", "seed5", "iiwa14")
+BUILTINS = (
+    "seed",
+    "crossing",
+    "two_obstacles",
+    "point_cloud",
+    "camera_latency",
+    "unavoidable",
+    "falling_ball",
+    "pincer",
+    "seed5",
+    "iiwa14",
+)
 
 
 def test_builtin_scenarios_are_listed_with_a_line_each() -> None:

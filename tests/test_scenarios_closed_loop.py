@@ -51,7 +51,13 @@ def metrics(result: RunResult) -> dict[str, dict[str, Any]]:
 
 
 def test_every_builtin_is_covered() -> None:
-    assert set(builtin_scenarios()) == SRS | {"seed5", "unavoidable"}
+    assert set(builtin_scenarios()) == SRS | {
+        "seed5",
+        "unavoidable",
+        "camera_latency",
+        "pincer",
+        "falling_ball",
+    }
 
 
 def test_seed_on_mujoco_meets_the_seeds_figures(tmp: Path) -> None:
@@ -69,9 +75,13 @@ def test_seed_on_mujoco_meets_the_seeds_figures(tmp: Path) -> None:
 
 
 def test_seed_without_avoidance_comes_within_d_lim(tmp: Path) -> None:
+    """Without repulsion nothing moves the elbow away: only the emergency stop halts the
+    arm, at its speed-and-separation stop distance (d_lim plus the closing speed times
+    the reaction and stop time), far below the > 40 mm the self-motion keeps."""
     runs = metrics(run("seed", "mujoco", tmp, ("avoidance.enabled=false",)))
     for name, m in runs.items():
-        assert m["collisions"] > 0 or m["min_distance_m"] <= 0.010, (name, m["min_distance_m"])
+        assert m["collisions"] > 0 or m["min_distance_m"] <= 0.020, (name, m["min_distance_m"])
+        assert m["emergency_entries"] >= 1, name
 
 
 @pytest.mark.parametrize("name", ["crossing", "two_obstacles", "point_cloud", "seed5", "iiwa14"])
@@ -83,6 +93,24 @@ def test_other_scenarios_avoid_and_track(name: str, tmp: Path) -> None:
         assert m["ee_error_static_max_m"] <= STATIC_MAX_M, (variant, m["ee_error_static_max_m"])
         if name in SRS:
             assert abs(m["arm_angle_change_deg"]) >= 10.0, (variant, m["arm_angle_change_deg"])
+
+
+def test_tracking_cancels_the_cameras_latency(tmp: Path) -> None:
+    """camera_latency, 100 ms late frames: the raw cloud lets the closing ball reach the arm
+    (a contact); the tracked ball keeps it clear (13 mm). 500 ms late frames: degraded
+    (stale_sensing at every step, the speed capped), no contact; the tracks' uncertainty
+    half a second ahead keeps the arm in a protective stop."""
+    runs = metrics(run("camera_latency", "mujoco", tmp))
+    tracked = runs["latency_100ms"]
+    raw = metrics(run("camera_latency", "mujoco", tmp, ("sensor.track=false",)))["latency_100ms"]
+    assert tracked["collisions"] == 0 and tracked["min_distance_m"] > 0.005, tracked
+    assert tracked["outcome"] == "success" and tracked["stale_sensing_steps"] <= 200
+    assert raw["collisions"] > 0 or raw["min_distance_m"] < tracked["min_distance_m"] - 0.01
+    stale = runs["latency_500ms"]
+    assert stale["collisions"] == 0 and stale["min_distance_m"] > 0.005, stale
+    assert stale["stale_sensing_steps"] >= 0.9 * stale["steps"]
+    assert stale["outcome"] in ("protective_stop", "success")
+    assert stale["joint_limit_margin_min_rad"] > -1e-3
 
 
 def test_unavoidable_stops_without_contact_and_completes(tmp: Path) -> None:

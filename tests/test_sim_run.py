@@ -127,7 +127,19 @@ def test_new_run_dir_is_unique(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "name", ["seed", "crossing", "two_obstacles", "point_cloud", "unavoidable", "seed5", "iiwa14"]
+    "name",
+    [
+        "seed",
+        "crossing",
+        "two_obstacles",
+        "point_cloud",
+        "camera_latency",
+        "unavoidable",
+        "falling_ball",
+        "pincer",
+        "seed5",
+        "iiwa14",
+    ],
 )
 def test_every_builtin_runs_end_to_end_briefly(name: str, tmp_path: Path) -> None:
     """0.15 s of every built-in on MuJoCo with the test controller: no error, no contact, no NaN."""

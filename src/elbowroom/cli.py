@@ -7,6 +7,7 @@ stderr and the command exits with status 2.
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -196,14 +197,17 @@ _METRIC_COLUMNS = (
     ("final force [N]", "repulsive_force_final_N", 1.0, ".1f"),
     ("collisions", "collisions", 1.0, "d"),
     ("emergency [s]", "emergency_time_s", 1.0, ".2f"),
+    ("joint limit margin [deg]", "joint_limit_margin_min_rad", 180.0 / math.pi, ".1f"),
     ("step median [us]", "control_step_us_median", 1.0, ".0f"),
-    ("completed", "completed", None, ""),
+    ("outcome", "outcome", None, "s"),
 )
 
 
 def _cell(value: object, scale: float | None, fmt: str) -> str:
     if value is None:
         return "-"
+    if fmt == "s":
+        return str(value)
     if scale is None or isinstance(value, bool):
         return "yes" if value else "no"
     if fmt == "d":
@@ -255,7 +259,8 @@ def run(
         )
         written.append(write_replay(result, out_dir))
         written.append(write_report(out_dir))
-    console = Console() if sys.stdout.isatty() else Console(width=160)
+    # Piped output gets room for the whole table (13 columns) on one line per run.
+    console = Console() if sys.stdout.isatty() else Console(width=200)
     from rich.markup import escape
     from rich.table import Table
 

@@ -17,6 +17,7 @@ queries in :mod:`elbowroom.proximity`; build it once and reuse it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -53,17 +54,31 @@ class Obstacle:
             :class:`Waypoints`, :class:`Circle` or any :class:`Motion`: the
             world position of the shape's reference point over time.
         name: a label for logs and reports.
+        uncertainty: how far [m] the true surface may lie beyond ``shape``
+            (a margin to take off the measured distance); 0 for an obstacle
+            known exactly, a tracked obstacle's position uncertainty
+            (:mod:`elbowroom.tracker`) otherwise.
     """
 
     shape: Shape
     motion: Any = None
     name: str = ""
+    uncertainty: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.shape, _SHAPES):
             raise InputError(
                 "obstacle.shape", self.shape, "expected a Sphere, Capsule, Box or PointCloud"
             )
+        try:
+            unc = float(self.uncertainty)
+        except (TypeError, ValueError):
+            unc = math.nan
+        if not (math.isfinite(unc) and unc >= 0.0):
+            raise InputError(
+                "obstacle.uncertainty", self.uncertainty, "must be a finite number >= 0 [m]"
+            )
+        object.__setattr__(self, "uncertainty", unc)
         motion = Static() if self.motion is None else self.motion
         if isinstance(motion, Static) and motion.position is None:
             motion = Static(self.shape.position)
@@ -136,9 +151,24 @@ class ObstacleSet:
     capsule ends and radii, box centres, rotations and half extents) and the
     indices into :attr:`obstacles`; :meth:`offsets` evaluates every motion at
     ``t`` into one (m, 3) array of translations.
+
+    A set built from a sensor (the camera feed of :mod:`elbowroom.sim.loop`)
+    also says how old its content is: ``stamp``, the capture time [s] of the
+    newest frame it was built from (``-inf`` before the first frame), and
+    ``arrival``, the time [s] that frame reached the controller. Both are
+    ``None`` for obstacles known exactly. :attr:`uncertainty` (m,) [m] holds
+    the obstacles' :attr:`Obstacle.uncertainty`.
     """
 
-    def __init__(self, obstacles: Iterable[Obstacle | Shape]) -> None:
+    def __init__(
+        self,
+        obstacles: Iterable[Obstacle | Shape],
+        *,
+        stamp: float | None = None,
+        arrival: float | None = None,
+    ) -> None:
+        self.stamp: float | None = _time_or_none(stamp, "obstacles.stamp")
+        self.arrival: float | None = _time_or_none(arrival, "obstacles.arrival")
         self.obstacles: tuple[Obstacle, ...] = as_obstacles(obstacles)
         obs = self.obstacles
         self.spheres = np.array(
@@ -163,6 +193,7 @@ class ObstacleSet:
         self.box_rotation = np.array([sh[i].R for i in self.boxes]).reshape(-1, 3, 3)
         self.box_half = np.array([sh[i].half_extents for i in self.boxes]).reshape(-1, 3)
         self.home = np.array([o.shape.position for o in obs]).reshape(-1, 3)
+        self.uncertainty = np.array([o.uncertainty for o in obs], dtype=float)
         self._moving = [i for i, o in enumerate(obs) if o.moving]
         self._offsets = np.zeros((len(obs), 3))
         self._velocities = np.zeros((len(obs), 3))
@@ -186,6 +217,19 @@ class ObstacleSet:
             self._offsets[i] = p - self.home[i]
             self._velocities[i] = v
         return self._offsets, self._velocities
+
+
+def _time_or_none(value: Any, name: str) -> float | None:
+    """``value`` as a time [s] that may be ``-inf`` (nothing seen yet), or None."""
+    if value is None:
+        return None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if math.isnan(x) or x == math.inf:
+        raise InputError(name, value, "expected a time [s] (-inf before the first frame) or None")
+    return x
 
 
 def obstacle_set(obstacles: ObstacleSet | Sequence[Obstacle | Shape]) -> ObstacleSet:

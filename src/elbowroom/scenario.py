@@ -45,9 +45,16 @@ from pydantic import (
     model_validator,
 )
 
-from elbowroom.control.config import Avoidance, ControlOptions, Emergency, TaskGains
+from elbowroom.control.config import (
+    Avoidance,
+    ControlOptions,
+    Emergency,
+    JointLimitOptions,
+    TaskGains,
+)
 from elbowroom.errors import InputError, UnknownNameError
 from elbowroom.robot.description import TransformSpec
+from elbowroom.tracker import TrackerOptions
 from elbowroom.trajectory.entries import TrajectoryEntry
 
 __all__ = [
@@ -264,8 +271,37 @@ ObstacleSpec = Annotated[
 ]
 
 
+_TR = TrackerOptions()
+
+
+class TrackerSection(_Section):
+    """``[sensor.tracker]``: the options of :class:`elbowroom.tracker.ObstacleTracker`
+    (see :class:`elbowroom.tracker.TrackerOptions`; lengths [m], times [s])."""
+
+    self_margin: NonNegative = _TR.self_margin
+    cluster_tolerance: Positive = _TR.cluster_tolerance
+    min_points: Annotated[Integer, Field(ge=1)] = _TR.min_points
+    fit_min_points: Annotated[Integer, Field(ge=1)] = _TR.fit_min_points
+    max_radius: Positive = _TR.max_radius
+    accel_std: NonNegative = _TR.accel_std
+    measurement_std: Positive | None = _TR.measurement_std
+    min_measurement_std: Positive = _TR.min_measurement_std
+    initial_velocity_std: Positive = _TR.initial_velocity_std
+    gate: Positive = _TR.gate
+    gate_distance: NonNegative = _TR.gate_distance
+    timeout: Positive = _TR.timeout
+    k_sigma: Positive = _TR.k_sigma
+
+    def options(self) -> TrackerOptions:
+        """The section as :class:`~elbowroom.tracker.TrackerOptions`."""
+        return TrackerOptions(**self.model_dump())
+
+
 class CameraSection(_Section):
-    """``[sensor]``: a depth camera looking from ``eye`` at ``target`` (see :class:`elbowroom.camera.Camera`)."""
+    """``[sensor]``: a depth camera looking from ``eye`` at ``target`` (see :class:`elbowroom.camera.Camera`);
+    ``track``: give the controller tracked balls (``[sensor.tracker]``) instead of the raw cloud;
+    ``max_age`` / ``stop_age`` [s]: sensing age that degrades / sensor silence that stops the controller;
+    ``degraded_speed``: the reference's speed factor while degraded."""
 
     kind: Literal["camera"] = "camera"
     eye: Vec3
@@ -283,6 +319,20 @@ class CameraSection(_Section):
     max_range: Positive = 5.0
     seed: Annotated[Integer, Field(ge=0)] | None = None
     self_filter: bool = True
+    track: bool = True
+    max_age: Positive = 0.2
+    stop_age: Positive = 0.5
+    degraded_speed: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1)] = 0.3
+    tracker: TrackerSection = TrackerSection()
+
+    @model_validator(mode="after")
+    def _ages(self) -> CameraSection:
+        if self.stop_age < self.max_age:
+            raise _issue(
+                "stop_age",
+                f"must be >= max_age = {self.max_age} [s] (degrade first, then stop)",
+            )
+        return self
 
 
 _AV, _EM, _CO = Avoidance(), Emergency(), ControlOptions()
@@ -319,6 +369,25 @@ class EmergencySection(_Section):
     hysteresis: NonNegative = _EM.hysteresis
     hold_time: NonNegative = _EM.hold_time
     joint_space_repulsion: bool = _EM.joint_space_repulsion
+    ssm: bool = _EM.ssm
+    margin: NonNegative = _EM.margin
+    resume_horizon: NonNegative = _EM.resume_horizon
+    closing_tolerance: NonNegative = _EM.closing_tolerance
+    rejoin_time: NonNegative = _EM.rejoin_time
+
+
+_JL = JointLimitOptions()
+
+
+class JointLimitsSection(_Section):
+    """``[joint_limits]``: the joint-limit potential (``margin`` [rad], ``K`` [N m rad]) and
+    the guard's deceleration ``a_max`` [rad/s^2] (a number or one per joint; default from
+    the torque limits) (SPEC §9)."""
+
+    enabled: bool = _JL.enabled
+    margin: Positive = _JL.margin
+    K: NonNegative = _JL.K
+    a_max: PerJoint | None = None
 
 
 class GainsSection(_Section):
@@ -328,12 +397,25 @@ class GainsSection(_Section):
     kd: Gains = TaskGains().kd
 
 
+class ObserverSection(_Section):
+    """``[control.observer]``: the momentum disturbance observer of the torque-level
+    controllers: ``enabled``, ``bandwidth`` ``K_O`` [1/s] (at most ``1 / period``),
+    ``max_fraction`` of ``tau_max`` bounding each joint's estimate, in (0, 1]."""
+
+    enabled: bool = _CO.observer.enabled
+    bandwidth: Positive = _CO.observer.bandwidth
+    max_fraction: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1)] = (
+        _CO.observer.max_fraction
+    )
+
+
 class ControlSection(_Section):
-    """``[control]``: controller name, period [s], gains and numerical options."""
+    """``[control]``: controller name, period [s], gains, disturbance observer and numerical options."""
 
     controller: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = DEFAULT_CONTROLLER
     period: Positive = _CO.period
     gains: GainsSection = GainsSection()
+    observer: ObserverSection = ObserverSection()
     damping_threshold: Positive = _CO.damping_threshold
     damping_max: NonNegative = _CO.damping_max
     saturate: bool = _CO.saturate
@@ -420,6 +502,7 @@ class Scenario(_Section):
     sensor: CameraSection | None = None
     avoidance: AvoidanceSection = AvoidanceSection()
     emergency: EmergencySection = EmergencySection()
+    joint_limits: JointLimitsSection = JointLimitsSection()
     control: ControlSection = ControlSection()
     sim: SimSection = SimSection()
     variants: list[VariantSection] = Field(default_factory=list)

@@ -27,7 +27,7 @@ class Status(enum.Enum):
     TRACKING = "tracking"  #: following the reference
     EMERGENCY = "emergency"  #: an obstacle within d_lim: reference stopped, arm yields
     FINISHED = "finished"  #: the reference has ended; holding its end
-    INVALID_STATE = "invalid_state"  #: NaN/inf in the measured state: safe hold with damping
+    INVALID_STATE = "invalid_state"  #: NaN/inf or an impossible state: safe hold with damping
 
 
 @dataclass(frozen=True)
@@ -43,12 +43,18 @@ class StepInfo:
         psi: arm angle [rad] (NaN for arms without one).
         emergency: True while in the emergency state.
         saturated: True when a torque (or velocity) command was clipped to its limit.
-        invalid_state: True when the measured state had NaN or inf (safe command sent).
+        invalid_state: True when the measured state had NaN or inf, or a joint speed far
+            beyond its limit (more than ``INVALID_SPEED_FACTOR`` times ``dq_max``): the
+            safe command was sent.
         speed: the trajectory speed factor sigma in [0, 1].
         tau: trajectory time [s] reached by the reference.
         x_d: desired end-effector pose (4, 4).
         x: measured end-effector pose (4, 4).
         ee_error: end-effector position error |p_d - p| [m].
+        at_joint_limit: True when the joint-limit guard bounded the command (a joint
+            would otherwise have come too close to a position limit to stop before it).
+        stale_sensing: True when the obstacles seen are older than the sensor's
+            ``max_age`` (degraded mode: reduced speed) or the sensor went silent.
     """
 
     status: Status
@@ -65,6 +71,8 @@ class StepInfo:
     x_d: np.ndarray
     x: np.ndarray
     ee_error: float
+    at_joint_limit: bool = False
+    stale_sensing: bool = False
 
 
 def step_info(
@@ -82,6 +90,8 @@ def step_info(
     x_d: np.ndarray,
     x: np.ndarray,
     ee_error: float,
+    at_joint_limit: bool = False,
+    stale_sensing: bool = False,
 ) -> StepInfo:
     """``StepInfo(...)`` without the frozen dataclass's per-field ``object.__setattr__``:
     the same object (every field set, frozen afterwards), built in a third of the time."""
@@ -101,6 +111,8 @@ def step_info(
         x_d=x_d,
         x=x,
         ee_error=ee_error,
+        at_joint_limit=at_joint_limit,
+        stale_sensing=stale_sensing,
     )
     return info
 

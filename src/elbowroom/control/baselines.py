@@ -186,10 +186,16 @@ class VelocityDamperQP(VelocityController):
                         ]
                     )
                 )
+        # Joint velocity limits, narrowed by the joint-limit guard near a position limit
+        # (NEO's joint-limit velocity dampers, here the guard's exact window).
         lim = np.where(np.isfinite(self._dq_max), self._dq_max, 1e6)
+        upper, lower = lim, -lim
+        if self._jl is not None:
+            low_l, up_l, _ = self._jl.velocity_window(q.tolist(), lim.tolist())
+            lower, upper = np.array(low_l), np.array(up_l)
         eye = np.eye(self._nx)[:, :n]
         cols += [eye, -eye]
-        b += [-lim, -lim]
+        b += [lower, -upper]
         C = np.concatenate(cols, axis=1)
         bb = np.concatenate(b)
         try:
@@ -198,6 +204,13 @@ class VelocityDamperQP(VelocityController):
         except ValueError:  # infeasible: keep the task, drop the dampers this period
             self.qp_failures += 1
             dq_cmd = self.nullspace.pinv @ v_task
-        dq_cmd = np.clip(dq_cmd, -lim, lim)
-        info = self._info(pose_d, T, err, distances, forces, np.zeros(self.r), N @ dq, psi, False)
+        dq_cmd = np.clip(dq_cmd, lower, upper)
+        # The guard binds where it narrowed a joint's window and the solution sits on it.
+        at_limit = bool(
+            np.any((upper < lim) & (dq_cmd >= upper - 1e-9))
+            or np.any((lower > -lim) & (dq_cmd <= lower + 1e-9))
+        )
+        info = self._info(
+            pose_d, T, err, distances, forces, np.zeros(self.r), N @ dq, psi, False, None, at_limit
+        )
         return self._command(dq_cmd, info)

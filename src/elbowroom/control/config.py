@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.disturbance import Observer
 from elbowroom.errors import InputError
 
 
@@ -148,6 +149,18 @@ class Emergency:
         joint_space_repulsion: also apply the repulsive torque in joint space, without
             its null-space part (the arm may yield, the end effector may leave its path),
             rather than only in the null space.
+        ssm: speed-and-separation monitoring (SPEC §9): the stop threshold grows with
+            the closing speed, ``d_stop,j = d_lim + v_c,j (t_react + stop_time) + c_unc,j
+            + margin``, and the state is left only when no obstacle closes and the
+            reference's next ``resume_horizon`` seconds stay clear of the obstacles'
+            predicted motion. False: the seed's rule (``d_j <= d_lim``, hold time only).
+        margin: constant term of ``d_stop`` [m].
+        resume_horizon: how far ahead the reference is checked before resuming [s].
+        closing_tolerance: a closing speed at or below this counts as not closing [m/s]
+            (measurement noise on ``q'`` gives a few mm/s).
+        rejoin_time: after the emergency, the reference starts from the pose the arm
+            yielded to and blends back onto the path over this time [s] (a quintic in
+            time): the task loop does not snap back with its full gains (0: snap back).
     """
 
     enabled: bool = True
@@ -156,14 +169,86 @@ class Emergency:
     hysteresis: float = 0.005
     hold_time: float = 0.3
     joint_space_repulsion: bool = True
+    ssm: bool = True
+    margin: float = 0.0
+    resume_horizon: float = 1.0
+    closing_tolerance: float = 0.01
+    rejoin_time: float = 1.0
 
     def __post_init__(self) -> None:
         _positive(self.stop_time, "emergency.stop_time")
+        _nonneg(self.rejoin_time, "emergency.rejoin_time")
         g = _nonneg(self.gain_scale, "emergency.gain_scale")
         if g > 1:
             raise InputError("emergency.gain_scale", self.gain_scale, "must be in [0, 1]")
         _nonneg(self.hysteresis, "emergency.hysteresis")
         _nonneg(self.hold_time, "emergency.hold_time")
+        _nonneg(self.margin, "emergency.margin")
+        _nonneg(self.resume_horizon, "emergency.resume_horizon")
+        _nonneg(self.closing_tolerance, "emergency.closing_tolerance")
+
+
+@dataclass(frozen=True)
+class JointLimitOptions:
+    """Joint position limits in every controller (SPEC §9).
+
+    Attributes:
+        enabled: False leaves the position limits to the plant (not recommended).
+        margin: width of the band inside each limit where the joint-limit potential acts
+            [rad, or m for prismatic joints].
+        K: gain of the potential ``tau_q = K (1/(q_max - q) - 1/margin)`` [N m rad]
+            (and its mirror at ``q_min``), added to ``tau_v`` before the null-space
+            projection: it moves the self-motion, never the task.
+        a_max: deceleration the hard guard counts on [rad/s^2]: a scalar, one per joint,
+            or None for ``min(10, tau_max / (4 max_q M_ii(q)))`` per joint. The guard bounds
+            each joint's next velocity so that it can still stop before its limit at
+            ``a_max``: ``q'_i <= sqrt(2 a_max,i (q_max,i - q_i))`` (and the mirror).
+    """
+
+    enabled: bool = True
+    margin: float = 0.2
+    K: float = 0.5
+    a_max: float | tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        _positive(self.margin, "joint_limits.margin")
+        _nonneg(self.K, "joint_limits.K")
+        if self.a_max is not None:
+            try:
+                arr = np.asarray(self.a_max, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise InputError(
+                    "joint_limits.a_max", self.a_max, "expected a number or one per joint"
+                ) from None
+            if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise InputError(
+                    "joint_limits.a_max", self.a_max, "must be finite numbers > 0 [rad/s^2]"
+                )
+
+
+@dataclass(frozen=True)
+class SensingOptions:
+    """How the controller treats obstacles it only senses (a camera's frames or tracks).
+
+    Attributes:
+        max_age: obstacles seen longer ago than this [s] put the controller in a degraded
+            mode: the reference speed is capped at ``degraded_speed`` and the step is
+            flagged ``stale_sensing``.
+        stop_age: no new frame for this long [s] is a protective stop (the emergency,
+            held until frames arrive again).
+        degraded_speed: the speed factor in (0, 1] of the degraded mode.
+    """
+
+    max_age: float = 0.2
+    stop_age: float = 0.5
+    degraded_speed: float = 0.3
+
+    def __post_init__(self) -> None:
+        _positive(self.max_age, "sensor.max_age")
+        _positive(self.stop_age, "sensor.stop_age")
+        v = _positive(self.degraded_speed, "sensor.degraded_speed")
+        if v > 1:
+            raise InputError("sensor.degraded_speed", self.degraded_speed, "must be in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -174,6 +259,9 @@ class ControlOptions:
     they bind — torque controllers hold the joint acceleration so that no joint passes
     ``dq_max`` in the next period, then clip the torque to ``tau_max``; velocity
     controllers scale the joint velocity command down to ``dq_max``.
+
+    ``observer``: the momentum disturbance observer of the torque-level controllers
+    (:class:`~elbowroom.control.disturbance.Observer`; off by default).
     """
 
     period: float = 0.001
@@ -181,10 +269,13 @@ class ControlOptions:
     gains: TaskGains = field(default_factory=TaskGains)
     avoidance: Avoidance = field(default_factory=Avoidance)
     emergency: Emergency = field(default_factory=Emergency)
+    joint_limits: JointLimitOptions = field(default_factory=JointLimitOptions)
+    sensing: SensingOptions = field(default_factory=SensingOptions)
     damping_threshold: float = 1e-2
     damping_max: float = 5e-2
     saturate: bool = True
     hold_damping: float = 5.0
+    observer: Observer = field(default_factory=Observer)
 
     def __post_init__(self) -> None:
         _positive(self.period, "control.period")
@@ -193,3 +284,4 @@ class ControlOptions:
         _positive(self.damping_threshold, "control.damping_threshold")
         _nonneg(self.damping_max, "control.damping_max")
         _nonneg(self.hold_damping, "control.hold_damping")
+        self.observer.check_period(self.period)

@@ -820,6 +820,9 @@ class FusedStep:
             a = np.asarray(a, dtype=np.intp)
             IW[off : off + a.size] = a.reshape(-1)
         self.W, self.IW = W, IW
+        #: The world joint Jacobian (6, n) of the last run (Pinocchio's ``data.J``), a view
+        #: of the kernel's buffer: the emergency's monitoring reads the arm's velocities.
+        self.Jw = W[offsets[4] : offsets[4] + 6 * n].reshape(6, n)
         self._no_rows = np.zeros((0, 16))
         self._no_rsum = np.zeros((k, 0))
         self._no_radii = np.zeros(0)

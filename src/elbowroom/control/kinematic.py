@@ -21,7 +21,7 @@ import numpy as np
 
 from elbowroom.control.base import Command
 from elbowroom.control.config import ControlOptions
-from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController, _least
+from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController
 from elbowroom.errors import InputError
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -122,24 +122,46 @@ class VelocityController(RedundancyController):
         if not valid:
             return self._hold(q)
         pose_d, vel_d, T, _, err, psi = self._begin(q)
+        self._err_last = err
         rows = self.rows
         ns = self.nullspace
         N = ns.N
         tau_v, distances, forces = self._repulsion(t, q, obstacles)
-        f_N = N @ tau_v
-        self.emergency.update(_least(distances), self.period)
+        jl = self._jl
+        tau_q = jl.torque(q.tolist()) if jl is not None and jl.near(q.tolist()) else None
+        f_N = N @ (tau_v if tau_q is None else tau_v + tau_q)
+        self._monitor(t, q, dq, distances, obstacles)
         v_task = vel_d[rows] + self.emergency.gain * self.kp * err[rows]
         dx_N = self._self_motion(f_N)
         dq_cmd = ns.pinv @ v_task + N.T @ dx_N
-        if self.emergency.active and self.options.emergency.joint_space_repulsion:
-            dq_cmd = dq_cmd + tau_v / self.joint_damping
-        saturated = False
+        w = self.emergency.yield_weight
+        if w > 0.0 and self.options.emergency.joint_space_repulsion:
+            dq_cmd = dq_cmd + (w / self.joint_damping) * tau_v
+        saturated = at_limit = False
         excess = float(np.max(np.abs(dq_cmd) / self._dq_max))
-        if self.options.saturate and excess > 1.0:
-            dq_cmd = dq_cmd / excess  # scale uniformly: keeps the direction of motion
-            saturated = True
-        info = self._info(pose_d, T, err, distances, forces, f_N, N @ dq, psi, saturated)
+        if self.options.saturate:
+            if excess > 1.0:
+                dq_cmd = dq_cmd / excess  # scale uniformly: keeps the direction of motion
+                saturated = True
+            dq_cmd, at_limit = self._guard(q, dq_cmd)
+        info = self._info(
+            pose_d, T, err, distances, forces, f_N, N @ dq, psi, saturated, None, at_limit
+        )
         return self._command(dq_cmd, info)
+
+    def _guard(self, q: np.ndarray, dq_cmd: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``(q'_cmd, at_joint_limit)``: the command clipped, joint by joint, to the
+        joint-limit guard's window (:class:`~elbowroom.control.jointlimits.JointLimitTerm`):
+        no joint is commanded faster toward a limit than it can stop from before it."""
+        jl = self._jl
+        if jl is None:
+            return dq_cmd, False
+        ql = q.tolist()
+        if not jl.near(ql):
+            return dq_cmd, False
+        lower, upper, _ = jl.velocity_window(ql, self._dq_max_list)
+        clipped = np.clip(dq_cmd, lower, upper)
+        return clipped, bool(np.any(clipped != dq_cmd))
 
     def _hold(self, q: np.ndarray) -> Command:
         """Invalid state: zero velocity, hold the last position command."""

@@ -38,11 +38,14 @@ from elbowroom.control.compiled import (
     repulsion_kernel,
 )
 from elbowroom.control.config import ControlOptions
+from elbowroom.control.disturbance import MomentumObserver
 from elbowroom.control.emergency import EmergencyState
 from elbowroom.control.fused import FusedStep
+from elbowroom.control.jointlimits import JointLimitTerm
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.control.selfmotion import SelfMotionFilter
+from elbowroom.control.ssm import CLEAR, ResumeCheck, rows_of, scan_kernel
 from elbowroom.errors import InputError
 from elbowroom.geometry.compiled import numba_enabled as compiled_enabled
 from elbowroom.proximity import ArmProximity
@@ -56,6 +59,9 @@ _NO_OBSTACLES: tuple[()] = ()
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
 _tuple_new = tuple.__new__
+#: A measured joint speed beyond this many times its ``dq_max`` is not a state the arm
+#: can be in (a sensor or driver fault): the step sends the safe command, flagged.
+INVALID_SPEED_FACTOR = 10.0
 
 
 def _least(distances: np.ndarray) -> float:
@@ -126,11 +132,40 @@ class RedundancyController(Controller):
         self._dq_max_list: list[float] | None = (
             np.where(finite, robot.dq_max, np.inf).tolist() if finite.any() else None
         )
+        # Beyond these joint speeds the measured state is not physical (INVALID_SPEED_FACTOR).
+        self._dq_absurd: list[float] | None = (
+            (INVALID_SPEED_FACTOR * np.where(finite, robot.dq_max, np.inf)).tolist()
+            if finite.any()
+            else None
+        )
+        em = opts.emergency
+        self._ssm = bool(em.ssm and em.enabled)
+        self._scan: Any = scan_kernel()
+        # [d_lim, t_react + t_stop, margin, hysteresis, closing_tolerance] (t_react per step)
+        self._ssm_prm = np.array(
+            [av.d_lim, self.period + em.stop_time, em.margin, em.hysteresis, em.closing_tolerance]
+        )
+        self._ssm_t_total = self.period + em.stop_time
+        self._unc: tuple[Any, np.ndarray, np.ndarray] = (None, np.zeros(0), np.zeros(0))
+        self._resume = ResumeCheck(self, em.resume_horizon)
+        self._resume_args: tuple[Any, ...] = ()
+        self._stale = False
+        # The safe hold damps at most this speed (an impossible reading is not acted on).
+        self._dq_hold = np.where(finite, INVALID_SPEED_FACTOR * robot.dq_max, 1e3)
+        self._dq_absurd_min = min(self._dq_absurd) if self._dq_absurd is not None else math.inf
+        self.joint_limits = JointLimitTerm(robot, opts.joint_limits, self.period)
+        self._jl: JointLimitTerm | None = self.joint_limits if self.joint_limits.active else None
         self._zero = np.zeros(self.n)
         self._err = np.empty(6)
         self._friction = bool(np.any(robot.viscous) or np.any(robot.coulomb))
         self._last_proximity: Any = None
         self._last_rows: Any = None  # (t, F, I) of a fused step, made an ArmProximity on demand
+        # The momentum disturbance observer (control/disturbance.py): torque level, when enabled.
+        self.observer: MomentumObserver | None = (
+            MomentumObserver(robot, opts.observer, self.period)
+            if opts.observer.enabled and self.mode == "torque"
+            else None
+        )
         self.reset(None)
 
     # ---------------------------------------------------------------- lifecycle
@@ -140,6 +175,12 @@ class RedundancyController(Controller):
         self.emergency.reset()
         self.nullspace.reset()
         self.selfmotion.reset()
+        if self.observer is not None:
+            self.observer.reset()
+        self._resume.reset()
+        self._stale = False
+        self._rejoin: tuple[int, np.ndarray] | None = None
+        self._err_last: np.ndarray | None = None
         self._k = 0
         self._q_valid = None if q0 is None else self.robot.check_q(q0, "q0").copy()
 
@@ -185,13 +226,46 @@ class RedundancyController(Controller):
             raise InputError("q, dq", (q.shape, dq.shape), f"expected shapes ({self.n},)")
         # NaN or inf anywhere makes the sum non-finite (summed as floats: cheaper than
         # numpy's reductions on 7 numbers).
-        return q, dq, math.isfinite(sum(q.tolist()) + sum(dq.tolist()))
+        dql = dq.tolist()
+        if not math.isfinite(sum(q.tolist()) + sum(dql)):
+            return q, dq, False
+        absurd = self._dq_absurd
+        if absurd is None or max(map(abs, dql)) <= self._dq_absurd_min:
+            return q, dq, True
+        return q, dq, not self._exceeds(dql, absurd)
 
     def _next_reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The reference for this period (its start at the first step)."""
+        """The reference for this period (its start at the first step), blended back onto
+        the path after an emergency (:meth:`_rejoined`)."""
         ref = self.override.reference() if self._k == 0 else self.override.advance(self.period)
         self._k += 1
-        return ref
+        return ref if self._rejoin is None else self._rejoined(ref)
+
+    def _rejoined(
+        self, ref: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``ref`` offset by ``o(t) = (1 - b(s)) e_0``, ``s = (t - t_0) / T_rejoin``, ``b`` the
+        quintic ``10 s^3 - 15 s^4 + 6 s^5``: at the emergency's end (``t_0``, task error
+        ``e_0 = [p_d - p; log(R_d R^T)]``) the offset reference is the arm's own pose,
+        ``T_rejoin`` later it is the path again, with the offset's velocity and
+        acceleration subtracted so the reference stays smooth."""
+        assert self._rejoin is not None
+        k0, e0 = self._rejoin
+        T = self.options.emergency.rejoin_time
+        s = (self._k - k0) * self.period / T
+        if s >= 1.0:
+            self._rejoin = None
+            return ref
+        pose_d, vel_d, acc_d = ref
+        s2 = s * s
+        b = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+        db = 30.0 * s2 * (1.0 - 2.0 * s + s2) / T
+        ddb = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T * T)
+        o = (1.0 - b) * e0
+        pose = pose_d.copy()
+        pose[:3, 3] -= o[:3]
+        pose[:3, :3] = pin.exp3(-o[3:]) @ pose_d[:3, :3]
+        return pose, vel_d + db * e0, acc_d + ddb * e0
 
     def _kinematics(
         self, q: np.ndarray, dq: np.ndarray | None
@@ -252,6 +326,7 @@ class RedundancyController(Controller):
         psi: float,
         saturated: bool,
         ee_error: float | None = None,
+        at_joint_limit: bool = False,
     ) -> StepInfo:
         return step_info(
             status=self._status(),
@@ -268,6 +343,8 @@ class RedundancyController(Controller):
             x_d=ref_pose,
             x=T,
             ee_error=math.sqrt(float(err[:3] @ err[:3])) if ee_error is None else ee_error,
+            at_joint_limit=at_joint_limit,
+            stale_sensing=self._stale,
         )
 
     # ------------------------------------------------------------------ helpers
@@ -330,6 +407,104 @@ class RedundancyController(Controller):
             tau_v = tau_j if tau_v is None else tau_v + tau_j
         return (self._zero.copy() if tau_v is None else tau_v), d, np.array(forces)
 
+    def _monitor(
+        self,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        distances: np.ndarray,
+        obstacles: Any,
+        rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """Advance the emergency state by one period (SPEC §6, §9).
+
+        With ``emergency.ssm``, speed-and-separation monitoring
+        (:mod:`~elbowroom.control.ssm`): the closing speeds from the obstacles' velocities
+        and the arm's ``J_p q'`` (``rows``: the fused step's query rows, its index rows and
+        its world joint Jacobian; else :attr:`last_proximity` and ``data.J``), the stop
+        distances, and the resume check. Sensed obstacles (a set with a ``stamp``) that are
+        not predicted to the control time (a raw cloud, no ``uncertainty``) add their age
+        to the reaction time; data older than ``sensing.max_age`` caps the speed
+        (``stale_sensing``), no frame for ``sensing.stop_age`` holds the emergency.
+        Without ``ssm``, the seed's rule on ``min_j d_j``. When the state is left, the
+        reference blends back onto the path from where the arm is (:meth:`_rejoined`).
+        """
+        was_active = self.emergency.active
+        self._advance_emergency(t, q, dq, distances, obstacles, rows)
+        rejoin = self.options.emergency.rejoin_time > 0.0
+        if rejoin and was_active and not self.emergency.active and self._err_last is not None:
+            self._rejoin = (self._k, self._err_last.copy())
+
+    def _advance_emergency(
+        self,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        distances: np.ndarray,
+        obstacles: Any,
+        rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    ) -> None:
+        """:meth:`_monitor`'s update of the emergency state."""
+        em, dt = self.emergency, self.period
+        stamp = getattr(obstacles, "stamp", None)
+        age = 0.0
+        if stamp is not None:
+            sense = self.options.sensing
+            age = t - stamp if math.isfinite(stamp) else math.inf
+            arrival = getattr(obstacles, "arrival", None)
+            arrival = stamp if arrival is None else arrival
+            silent = t - arrival if math.isfinite(arrival) else math.inf
+            self._stale = age > sense.max_age or silent > sense.stop_age
+            em.limit_speed(sense.degraded_speed if self._stale else 1.0)
+            em.force(silent > sense.stop_age)
+        if not self._ssm:
+            em.update(_least(distances), dt)
+            return
+        k = distances.size
+        if k == 0:
+            self._resume_args = (t, q, obstacles, _EMPTY)
+            em.update_ssm(CLEAR, dt, self._path_clear)
+            return
+        ul, raw = self._uncertainty(obstacles, k)
+        if stamp is not None and raw.any():  # raw sensed data: its age is reaction time
+            ul = ul.copy()
+            ul[:, 1] = raw * (age if math.isfinite(age) else 0.0)
+        if rows is not None:
+            F, I, Jw = rows
+            joint = I[:, 2]
+        else:
+            p = self.last_proximity
+            F, joint, Jw = rows_of(p), p.joint, self._data.J
+        code = self._scan(F, joint, Jw, self.geometry._support, dq, ul, self._ssm_prm)
+        self._resume_args = (t, q, obstacles, ul[:, 0])
+        em.update_ssm(code, dt, self._path_clear)
+
+    def _path_clear(self) -> bool | None:
+        """One sample of the resume check (:class:`~elbowroom.control.ssm.ResumeCheck`)."""
+        t, q, obstacles, unc = self._resume_args
+        if not len(unc):
+            return True
+        em = self.options.emergency
+        threshold = self.law.d_lim + em.margin + em.hysteresis
+        return self._resume.step(t, q, obstacles, unc, threshold)
+
+    def _uncertainty(self, obstacles: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(ul (k, 2), raw (k,))`` per obstacle set (gathered once per set): ``ul[:, 0]``
+        each obstacle's ``uncertainty`` [m] (0 when known exactly), ``ul[:, 1] = 0`` (the
+        extra reaction time, set per step for raw data); ``raw`` 1 for sensed obstacles
+        used as seen (no prediction: their age adds to the reaction time), else 0."""
+        cached, ul, raw = self._unc
+        if cached is obstacles and ul.shape[0] == k:
+            return ul, raw
+        arr = getattr(obstacles, "uncertainty", None)
+        ul = np.zeros((k, 2))
+        if arr is not None and len(arr) == k:
+            ul[:, 0] = arr
+        sensed = getattr(obstacles, "stamp", None) is not None
+        raw = (ul[:, 0] == 0.0).astype(float) if sensed else np.zeros(k)
+        self._unc = (obstacles, ul, raw)
+        return ul, raw
+
     @staticmethod
     def _exceeds(values: list[float], limits: list[float]) -> bool:
         """True when some ``|values[i]| > limits[i]`` (plain floats; NaN never exceeds)."""
@@ -359,10 +534,18 @@ class RedundancyController(Controller):
 
     def _safe_hold(self, q: np.ndarray, dq: np.ndarray) -> Command:
         """Torque level: gravity at the last valid configuration minus damping on the
-        finite velocities (NaN never reaches the command)."""
+        finite velocities (NaN never reaches the command).
+
+        The damping is ``hold_damping`` [N m s/rad] per joint, bounded by ``M_ii / (2 h)``:
+        under a zero-order hold of period ``h`` a larger gain on a light joint (a wrist
+        of 1e-4 kg m^2) would make the hold itself unstable."""
         q_ok = self._q_valid if self._q_valid is not None else np.zeros(self.n)
         dq_ok = np.where(np.isfinite(dq), dq, 0.0)
-        tau = self.robot.gravity(q_ok) - self.options.hold_damping * dq_ok
+        dq_ok = np.clip(dq_ok, -self._dq_hold, self._dq_hold)
+        damping = np.minimum(
+            self.options.hold_damping, np.diag(self.robot.mass_matrix(q_ok)) / (2.0 * self.period)
+        )
+        tau = self.robot.gravity(q_ok) - damping * dq_ok
         tau = np.clip(tau, -self._tau_max, self._tau_max)
         return Command(tau=tau, dq_cmd=None, q_cmd=None, info=self._invalid_info())
 
@@ -407,6 +590,7 @@ class InverseDynamicsController(RedundancyController):
         T, J, drift = self._kinematics(q, dq)
         assert drift is not None
         err = self._task_error(pose_d, T)
+        self._err_last = err  # this step's task error (the rejoin starts from it)
 
         psi, orient = self._arm_angle(q)
         ns = self.nullspace
@@ -415,7 +599,7 @@ class InverseDynamicsController(RedundancyController):
             # not read the null space; the gain is this period's): update and
             # acceleration then run as one compiled call.
             tau_v, distances, forces = self._repulsion(t, q, obstacles)
-            self.emergency.update(_least(distances), dt)
+            self._monitor(t, q, dq, distances, obstacles)
             sm = self.selfmotion
             ddq, dx_N, f_N = np.empty(self.n), np.empty(self.r), np.empty(self.r)
             if ns.update_then(
@@ -452,7 +636,7 @@ class InverseDynamicsController(RedundancyController):
         else:
             ns.update(J, dt, orient)
             tau_v, distances, forces = self._repulsion(t, q, obstacles)
-            self.emergency.update(_least(distances), dt)
+            self._monitor(t, q, dq, distances, obstacles)
         N = ns.N
 
         if self._accelerate is not None and self._plain_null_acceleration:
@@ -522,11 +706,13 @@ class InverseDynamicsController(RedundancyController):
         b = 2 * n + 28
         F = R[b + k : b + 14 * k].reshape(k, 13)
         distances = F[:, 0]
+        self._err_last = R[2 * n + 18 : 2 * n + 24]
         if k:
             self._last_rows = (t, F, I)
+            self._monitor(t, q, dq, distances, obstacles, (F, I, self._fused.Jw))
         else:
             self.last_proximity = None
-        self.emergency.update(_least(distances), self.period)
+            self._monitor(t, q, dq, distances, obstacles)
         return self._finish(
             q,
             dq,
@@ -559,36 +745,83 @@ class InverseDynamicsController(RedundancyController):
         psi: float,
         ee_error: float | None = None,
     ) -> Command:
-        """The step from ``q''``: torque, limits, the command and its StepInfo
+        """The step from ``q''``: joint limits, torque, the command and its StepInfo
         (``ee_error``: ``|e_p|`` when known, else computed from ``err``).
 
-        With ``saturate`` the joint acceleration is first held to what keeps next
-        period's velocity within ``dq_max`` (:meth:`_limit_velocity`), then the torque
-        clipped to ``tau_max``; either flags the step ``saturated``."""
-        a = self._joint_acceleration(q, ddq, tau_v) if self.emergency.active else ddq
-        saturated = False
+        Near a position limit the joint-limit potential joins the self-motion
+        (:meth:`_joint_limit_potential`). With ``saturate`` the joint acceleration is then
+        held to what keeps next period's velocity within ``dq_max`` and the joint-limit
+        guard's window (:meth:`_limit_velocity`), and the torque clipped to ``tau_max``;
+        the velocity and torque limits flag the step ``saturated``, the guard
+        ``at_joint_limit``. A non-finite torque (a state the model cannot take) gets the
+        safe command instead. With the disturbance observer (``options.observer``) the
+        model torque is compensated, ``tau - r_hat``, before the clip, and the command as
+        sent is recorded: the observer's next period integrates it."""
+        jl = self._jl
+        near = jl is not None and jl.near(q.tolist())  # False: no joint-limit term can act
+        if near and jl is not None and jl.K > 0.0:
+            ddq, f_N = self._joint_limit_potential(q, ddq, f_N)
+        w = self.emergency.yield_weight
+        a = self._joint_acceleration(q, ddq, tau_v if w == 1.0 else w * tau_v) if w > 0.0 else ddq
+        saturated = at_limit = False
         limits = self.options.saturate
         if limits:
-            a, saturated = self._limit_velocity(dq, a)
+            a, saturated, at_limit = self._limit_velocity(dq, a, q if near else None)
         tau = self._torque(q, dq, a)
-        if limits and self._exceeds(tau.tolist(), self._tau_max_list):
+        observer = self.observer  # the disturbance observer: tau - r_hat (control/disturbance.py)
+        if observer is not None:
+            tau = tau - observer.update(q, dq)
+        taul = tau.tolist()
+        if not math.isfinite(sum(taul)):
+            return self._safe_hold(q, dq)
+        if limits and self._exceeds(taul, self._tau_max_list):
             tau = np.clip(tau, -self._tau_max, self._tau_max)
             saturated = True
-        info = self._info(pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated, ee_error)
+        if observer is not None:
+            observer.applied(tau)  # what the plant applies next period, as the observer sees it
+        info = self._info(
+            pose_d, T, err, distances, forces, f_N, dx_N, psi, saturated, ee_error, at_limit
+        )
         return torque_command(tau, info)
 
-    def _limit_velocity(self, dq: np.ndarray, ddq: np.ndarray) -> tuple[np.ndarray, bool]:
-        """``(q'', limited)``: each joint's acceleration held to
-        ``(+-dq_max - q') / period`` where ``q' + q'' period`` would pass ``dq_max``.
+    def _joint_limit_potential(
+        self, q: np.ndarray, ddq: np.ndarray, f_N: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(q'', f_N)`` with the joint-limit potential ``tau_q`` added to the self-motion
+        (SPEC §9), or both unchanged while no joint is inside its band.
+
+        ``lambda`` is affine in ``f_N`` (:attr:`SelfMotionFilter.force_gain`), so adding
+        ``tau_q`` to ``tau_v`` before the projection adds ``N^T G N tau_q`` to ``q''``,
+        ``G = d lambda / d f_N``: the step's kernels need not know the term."""
+        assert self._jl is not None
+        tau_q = self._jl.torque(q.tolist())
+        if tau_q is None:
+            return ddq, f_N
+        N = self.nullspace.N
+        f_q = N @ tau_q
+        return ddq + N.T @ (self.selfmotion.force_gain @ f_q), f_N + f_q
+
+    def _limit_velocity(
+        self, dq: np.ndarray, ddq: np.ndarray, q: np.ndarray | None = None
+    ) -> tuple[np.ndarray, bool, bool]:
+        """``(q'', velocity_limited, at_joint_limit)``: each joint's acceleration held to
+        ``(v_lim - q') / period`` where ``q' + q'' period`` would leave its window: within
+        ``+-dq_max`` and, given ``q``, the joint-limit guard's bounds
+        (:class:`~elbowroom.control.jointlimits.JointLimitTerm`).
 
         A joint at its velocity limit then keeps it (and one beyond it is brought back
         within a period, as far as the torque limits allow); the others, and every
-        joint below its limit, keep the step's ``q''``. The task and the null space are
-        only disturbed while a joint is at its limit.
+        joint inside its window, keep the step's ``q''`` (the same array when none binds).
+        The task and the null space are only disturbed while a joint is at a bound.
         """
         lim = self._dq_max_list
+        jl = self._jl
+        if q is not None and jl is not None:
+            a = ddq.tolist()
+            vel_hit, pos_hit = jl.limit_acceleration(q.tolist(), dq.tolist(), a, lim)
+            return (np.array(a), vel_hit, pos_hit) if vel_hit or pos_hit else (ddq, False, False)
         if lim is None:
-            return ddq, False
+            return ddq, False, False
         h = self.period
         a = ddq.tolist()  # as floats: cheaper than numpy on 7 numbers
         hit = False
@@ -600,7 +833,7 @@ class InverseDynamicsController(RedundancyController):
             elif x < -li:
                 a[i] = (-li - v) / h
                 hit = True
-        return (np.array(a), True) if hit else (ddq, False)
+        return (np.array(a), True, False) if hit else (ddq, False, False)
 
     def _null_acceleration(
         self,
@@ -624,8 +857,10 @@ class InverseDynamicsController(RedundancyController):
         return tau
 
     def _joint_acceleration(self, q: np.ndarray, ddq: np.ndarray, tau_v: np.ndarray) -> np.ndarray:
-        """In emergency (:meth:`_finish` calls it then only): the step's ``q''`` plus the
-        yield (:meth:`_yield_acceleration`) with ``joint_space_repulsion``."""
+        """In emergency, and while its yield fades out after it (:meth:`_finish` calls it
+        then only, with ``tau_v`` weighted by
+        :attr:`~elbowroom.control.emergency.EmergencyState.yield_weight`): the step's
+        ``q''`` plus the yield (:meth:`_yield_acceleration`) with ``joint_space_repulsion``."""
         if self.options.emergency.joint_space_repulsion:
             return ddq + self._yield_acceleration(q, tau_v)
         return ddq

@@ -39,6 +39,15 @@ class SelfMotionFilter:
         self.x_N[:] = 0.0
 
     @property
+    def force_gain(self) -> np.ndarray:
+        """``d lambda / d f_N`` (r, r): ``M_N^-1``, or ``k_v D_N^-1`` when ``M_N = 0``. ``lambda``
+        is affine in ``f_N``, so a further source ``f`` adds ``force_gain @ f`` to it."""
+        if self.first_order:
+            return self.k_v * self.D_inv
+        assert self.M_inv is not None
+        return self.M_inv
+
+    @property
     def time_constant(self) -> float:
         """Time constant [s] of ``x_N'`` for scalar gains: ``M_N/D_N``, or ``1/k_v`` when ``M_N = 0``."""
         if self.first_order:

@@ -32,6 +32,8 @@ traj_time          (T,)         trajectory time reached by the reference [s]
 status             (T,)         int8 code of :class:`~elbowroom.control.base.Status` (see STATUS_CODES)
 contacts           (T,)         arm-obstacle contacts the plant reported during the period
 step_time          (T,)         wall time of ``controller.step`` [s]
+at_joint_limit     (T,)         bool: the joint-limit guard bounded the command
+stale_sensing      (T,)         bool: the controller saw obstacles older than ``max_age``
 =================  ===========  ==========================================================
 
 ``x``, ``ee_error``, ``ee_rot_error``, ``psi`` and ``d`` are computed from the
@@ -73,6 +75,7 @@ class SimLog:
         error: ``None``, or what stopped the run early (the rows before it are valid).
         wall_time: wall-clock duration of the loop [s].
         reference_duration: duration of the reference trajectory [s] (NaN if unknown).
+        q_min, q_max: the robot's joint position limits (n,) [rad] (set by :meth:`finalize`).
     """
 
     period: float
@@ -99,6 +102,8 @@ class SimLog:
     status: np.ndarray
     contacts: np.ndarray
     step_time: np.ndarray
+    at_joint_limit: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    stale_sensing: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     tau_cmd: np.ndarray | None = None
     q_cmd: np.ndarray | None = None
     dq_cmd: np.ndarray | None = None
@@ -114,6 +119,8 @@ class SimLog:
     error: str | None = None
     wall_time: float = 0.0
     reference_duration: float = math.nan
+    q_min: tuple[float, ...] = ()
+    q_max: tuple[float, ...] = ()
 
     @classmethod
     def allocate(
@@ -159,6 +166,8 @@ class SimLog:
             status=np.zeros(T, dtype=np.int8),
             contacts=np.zeros(T, dtype=np.int32),
             step_time=nan(),
+            at_joint_limit=np.zeros(T, dtype=bool),
+            stale_sensing=np.zeros(T, dtype=bool),
             mode=mode,
         )
         if mode == "torque":
@@ -205,6 +214,8 @@ class SimLog:
         """
         import pinocchio as pin
 
+        self.q_min = tuple(float(v) for v in robot.q_min)
+        self.q_max = tuple(float(v) for v in robot.q_max)
         T = self.steps
         if T == 0:
             return

@@ -7,7 +7,8 @@ Per period ``k`` (``t = k T``, ``T = controller.period``):
    measurement noise ``N(0, noise_q^2)``, ``N(0, noise_dq^2)`` (seeded) if configured;
 3. the controller gets the obstacles as they are, or, with a camera, only the
    newest point cloud the camera has delivered by ``t`` (the arm's own capsules
-   hide what is behind them and give no points when ``self_filter``);
+   hide what is behind them and give no points when ``self_filter``), or, with
+   ``tracker``, the obstacles tracked over the delivered frames, predicted to ``t``;
 4. ``controller.step(t, q_meas, dq_meas, obstacles)`` is timed;
 5. the command goes to the plant ``delay`` periods later (zero-order hold over
    the period, ``substeps`` plant steps); before the first command arrives the
@@ -42,6 +43,7 @@ if TYPE_CHECKING:
     from elbowroom.camera import Camera
     from elbowroom.control.base import Controller
     from elbowroom.obstacles import Obstacle
+    from elbowroom.tracker import TrackerOptions
 
 __all__ = ["LoopOptions", "simulate"]
 
@@ -61,6 +63,10 @@ class LoopOptions:
         seed: seed of the measurement noise.
         camera: the controller sees the obstacles only through this camera.
         self_filter: the arm's capsules hide obstacles from the camera and give no points.
+        tracker: with a camera, track the obstacles in its frames
+            (:class:`~elbowroom.tracker.ObstacleTracker`) and give the controller the
+            tracks, predicted to the control time, instead of the newest raw cloud;
+            None: the raw cloud.
         progress: show a progress bar; ``None``: when stderr is a terminal and the
             run is at least :data:`PROGRESS_MIN_DURATION` long.
     """
@@ -73,6 +79,7 @@ class LoopOptions:
     camera: Camera | None = None
     self_filter: bool = True
     progress: bool | None = None
+    tracker: TrackerOptions | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -86,50 +93,102 @@ class LoopOptions:
 
 
 class _CameraFeed:
-    """Renders each camera frame once, at its capture time, with the arm where it was then."""
+    """Renders each camera frame once, at its capture time, with the arm where it was then.
+
+    The controller gets one :class:`~elbowroom.obstacles.ObstacleSet` per delivered frame
+    (built when the frame arrives, reused every period until the next one): the frame's
+    cloud as one static obstacle, or, with ``tracker``, the tracks of an
+    :class:`~elbowroom.tracker.ObstacleTracker` fed every delivered frame in order of
+    capture (a frame overtaken by a newer one is skipped). The set's ``stamp`` and
+    ``arrival`` are the frame's (``-inf`` before the first).
+    """
 
     def __init__(
-        self, camera: Camera, obstacles: Sequence[Obstacle], robot: Any, self_filter: bool
+        self,
+        camera: Camera,
+        obstacles: Sequence[Obstacle],
+        robot: Any,
+        self_filter: bool,
+        tracker: TrackerOptions | None = None,
     ) -> None:
         from elbowroom.obstacles import ObstacleSet
         from elbowroom.proximity import ArmGeometry
+        from elbowroom.tracker import ObstacleTracker
 
         self.camera = camera
         self.obstacles = list(obstacles)
-        self.geo = ArmGeometry(robot) if self_filter else None
+        self.self_filter = self_filter
+        self.geo = ArmGeometry(robot) if (self_filter or tracker is not None) else None
         self.frames: dict[int, Any] = {}
+        self.capsules: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.next_k = 0
         self.current: tuple[int, ObstacleSet] | None = None
         self._ObstacleSet = ObstacleSet
+        self.tracker = None if tracker is None else ObstacleTracker(tracker)
+        #: Time [s] from a frame's capture until the next one is due (its set's lifetime).
+        self.horizon = camera.latency + camera.latency_jitter + 1.0 / camera.rate_hz
+        #: Wall time [s] of each tracker update.
+        self.track_times: list[float] = []
 
-    def _occluders(self, q: np.ndarray) -> list[Any]:
-        if self.geo is None:
+    def _occluders(self, caps: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> list[Any]:
+        if caps is None or not self.self_filter:
             return []
         from elbowroom.geometry.shapes import Capsule
 
-        A, B, R = self.geo.capsules_world(q)
+        A, B, R = caps
         return [Capsule(a, b, float(r)) for a, b, r in zip(A, B, R, strict=True)]
 
     def seen(self, t: float, q: np.ndarray) -> Any:
-        """The obstacle set the controller sees at ``t`` (one point-cloud obstacle)."""
+        """The obstacle set the controller sees at ``t`` (one point-cloud obstacle, or the tracks)."""
         cam = self.camera
         occ: list[Any] | None = None
+        caps: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         while cam.stamp(self.next_k) <= t + 1e-12:
             k = self.next_k
             if not cam.dropped(k):
-                occ = self._occluders(q) if occ is None else occ
+                if occ is None:
+                    caps = None if self.geo is None else self.geo.capsules_world(q)
+                    occ = self._occluders(caps)
                 self.frames[k] = cam.frame(k, self.obstacles, occ)
+                if caps is not None and self.tracker is not None:
+                    self.capsules[k] = caps
             self.next_k += 1
         k_seen = cam.latest_index(t)
         if k_seen is None or k_seen not in self.frames:
             if self.current is None or self.current[0] != -1:
-                self.current = (-1, self._ObstacleSet([_nothing_seen()]))
+                nothing = [_nothing_seen()]
+                self.current = (-1, self._ObstacleSet(nothing, stamp=-math.inf, arrival=-math.inf))
             return self.current[1]
         if self.current is None or self.current[0] != k_seen:
-            self.current = (k_seen, self._ObstacleSet([self.frames[k_seen].as_obstacle()]))
+            frame = self.frames[k_seen]
+            if self.tracker is None:
+                seen = self._ObstacleSet(
+                    [frame.as_obstacle()], stamp=frame.stamp, arrival=frame.arrival
+                )
+            else:
+                seen = self._track(t, k_seen)
+            self.current = (k_seen, seen)
             for old in [j for j in self.frames if j < k_seen]:
                 del self.frames[old]
+                self.capsules.pop(old, None)
         return self.current[1]
+
+    def _track(self, t: float, k_seen: int) -> Any:
+        """Feed the tracker every delivered frame up to ``k_seen``; the tracks as obstacles."""
+        tracker = self.tracker
+        assert tracker is not None
+        for j in sorted(self.frames):
+            f = self.frames[j]
+            if j > k_seen or f.stamp <= tracker.stamp or f.arrival > t:
+                continue
+            c0 = time.perf_counter()
+            tracker.update(f.points, f.stamp, f.origin, self.capsules.get(j))
+            self.track_times.append(time.perf_counter() - c0)
+        frame = self.frames[k_seen]
+        seen = tracker.obstacle_set(self.horizon, arrival=frame.arrival)
+        if len(seen) == 0:  # no track: an empty cloud, as before the first frame
+            seen = self._ObstacleSet([_nothing_seen()], stamp=frame.stamp, arrival=frame.arrival)
+        return seen
 
 
 def _nothing_seen() -> Obstacle:
@@ -200,7 +259,7 @@ def simulate(
     log.reference_duration = float(reference_duration)
     rng = np.random.default_rng(options.seed)
     feed = (
-        _CameraFeed(options.camera, obstacles, robot, options.self_filter)
+        _CameraFeed(options.camera, obstacles, robot, options.self_filter, options.tracker)
         if options.camera is not None
         else None
     )
@@ -279,6 +338,8 @@ def simulate(
                     codes.get(info.status, -1),
                     len(plant.contacts()),
                     elapsed,
+                    info.at_joint_limit,
+                    info.stale_sensing,
                 )
             )
             done = k + 1
@@ -315,6 +376,8 @@ _SCALAR_COLUMNS = (
     "status",
     "contacts",
     "step_time",
+    "at_joint_limit",
+    "stale_sensing",
 )
 
 

@@ -13,6 +13,19 @@
 - ``completed``: the reference reached its end.
 - ``emergency_time_s``: time spent in the emergency state [s];
   ``emergency_entries``: how often it was entered.
+- ``joint_limit_margin_min_rad``: least distance of any joint to its nearer position
+  limit over the run [rad] (negative when a limit was exceeded; ``None`` without finite
+  limits), ``joint_limit_margin_joint`` the joint (from 1); ``joint_limit_steps``: steps
+  at which the joint-limit guard bounded the command.
+- ``stale_sensing_steps``: steps at which the controller saw obstacles older than its
+  sensor's ``max_age``.
+- ``outcome`` (SPEC §9): one verdict per run, the worst that applies, in this order of
+  severity: ``error`` (the run stopped on an exception), ``collision`` (any contact the
+  plant reported, or a true ``d_j < 0``), ``limit_violation`` (a joint more than
+  :data:`LIMIT_TOLERANCE` past a position limit), ``timeout`` (the reference did not
+  complete and the run did not end in the emergency), ``protective_stop`` (ended
+  waiting in the emergency or in a safe hold, no contact), ``success`` (completed, no
+  contact, no limit exceeded).
 - ``control_step_us_median``, ``control_step_us_p99``: controller step wall time [µs].
 - ``sim_wall_s``: wall time of the loop [s]; ``realtime_factor`` = simulated / wall time.
 
@@ -28,10 +41,14 @@ import numpy as np
 
 from elbowroom.sim.log import SimLog
 
-__all__ = ["SETTLE_TIME", "compute_metrics", "reference_end_index"]
+__all__ = ["LIMIT_TOLERANCE", "OUTCOMES", "SETTLE_TIME", "compute_metrics", "reference_end_index"]
 
 #: Settling time after the reference ends before the static error is measured [s].
 SETTLE_TIME = 0.5
+#: A joint past its position limit by more than this is a limit violation [rad].
+LIMIT_TOLERANCE = 1e-3
+#: The outcomes, from the most severe.
+OUTCOMES = ("error", "collision", "limit_violation", "timeout", "protective_stop", "success")
 
 
 def _num(x: float) -> float | None:
@@ -114,6 +131,9 @@ def compute_metrics(log: SimLog, settle: float = SETTLE_TIME) -> dict[str, Any]:
     out["emergency_time_s"] = float(np.count_nonzero(log.emergency[:T]) * log.period)
     out["emergency_entries"] = _rising_edges(log.emergency[:T])
     out["saturated_steps"] = int(np.count_nonzero(log.saturated[:T]))
+    out.update(_joint_limits(log))
+    out["stale_sensing_steps"] = int(np.count_nonzero(log.stale_sensing[:T]))
+    out["outcome"] = _outcome(log, out)
     # timing
     st = log.step_time[:T]
     st = st[np.isfinite(st)]
@@ -124,3 +144,48 @@ def compute_metrics(log: SimLog, settle: float = SETTLE_TIME) -> dict[str, Any]:
         float(T * log.period / log.wall_time) if log.wall_time > 0 and T else None
     )
     return out
+
+
+def _joint_limits(log: SimLog) -> dict[str, Any]:
+    """``joint_limit_margin_min_rad`` (and its joint) from the true ``q`` and the robot's
+    limits, ``joint_limit_steps`` from the guard's flag."""
+    T = log.steps
+    out: dict[str, Any] = {
+        "joint_limit_margin_min_rad": None,
+        "joint_limit_margin_joint": None,
+        "joint_limit_steps": int(np.count_nonzero(log.at_joint_limit[:T])),
+    }
+    if not T or len(log.q_min) != log.n:
+        return out
+    q = log.q[:T]
+    lo, hi = np.asarray(log.q_min), np.asarray(log.q_max)
+    with np.errstate(invalid="ignore"):
+        gap = np.minimum(
+            np.where(np.isfinite(hi), hi - q, np.inf), np.where(np.isfinite(lo), q - lo, np.inf)
+        )
+    gap = np.where(np.isnan(gap), np.inf, gap)
+    if not np.isfinite(gap).any():
+        return out
+    flat = int(np.argmin(gap))
+    out["joint_limit_margin_min_rad"] = float(gap.flat[flat])
+    out["joint_limit_margin_joint"] = flat % log.n + 1
+    return out
+
+
+def _outcome(log: SimLog, m: dict[str, Any]) -> str:
+    """The run's verdict (module docstring), from its figures and last row."""
+    T = log.steps
+    if log.error is not None or T == 0:
+        return "error"
+    d_min = m.get("min_distance_m")
+    if m["collisions"] > 0 or (d_min is not None and d_min < 0.0):
+        return "collision"
+    margin = m.get("joint_limit_margin_min_rad")
+    if margin is not None and margin < -LIMIT_TOLERANCE:
+        return "limit_violation"
+    if not m["completed"]:
+        from elbowroom.sim.log import STATUS_CODES
+
+        held = int(log.status[T - 1]) == STATUS_CODES["invalid_state"]
+        return "protective_stop" if bool(log.emergency[T - 1]) or held else "timeout"
+    return "success"

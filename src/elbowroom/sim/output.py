@@ -14,8 +14,9 @@ CSV columns (``i`` joints from 1, ``j`` obstacles from 0): ``t``; ``q_i``,
 ``q_meas_i``, ``dq_meas_i`` when logged); ``x``, ``y``, ``z``, ``qw``, ``qx``,
 ``qy``, ``qz`` (true pose) and ``xd_x`` ... ``xd_qz`` (desired); ``ee_error``,
 ``ee_rot_error``; ``d_<obstacle name>``; ``d_seen_j``, ``f_v_j``; ``f_N_j``,
-``dx_N_j``; ``psi``, ``emergency``, ``saturated``, ``finished``, ``speed``,
-``traj_time``, ``status``, ``contacts``, ``step_time``. SI units throughout.
+``dx_N_j``; ``psi``, ``emergency``, ``saturated``, ``finished``, ``at_joint_limit``,
+``stale_sensing``, ``speed``, ``traj_time``, ``status``, ``contacts``, ``step_time``.
+SI units throughout.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from elbowroom.sim.log import SimLog
 
 __all__ = ["log_columns", "write_csv", "write_metrics", "write_npz"]
 
-_FLAGS = ("emergency", "saturated", "finished")
+_FLAGS = ("emergency", "saturated", "finished", "at_joint_limit", "stale_sensing")
 _SCALARS = ("speed", "traj_time", "status", "contacts", "step_time")
 
 
@@ -193,6 +194,8 @@ def write_npz(path: str | Path, logs: SimLog | Mapping[str, SimLog]) -> Path:
             "error": log.error,
             "wall_time": log.wall_time,
             "reference_duration": _clean(log.reference_duration),
+            "q_min": _clean(list(log.q_min)),
+            "q_max": _clean(list(log.q_max)),
         }
     arrays["meta"] = np.array(json.dumps(meta))
     np.savez_compressed(p, **arrays)  # type: ignore[arg-type]

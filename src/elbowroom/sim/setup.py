@@ -21,7 +21,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from elbowroom.control.config import Avoidance, ControlOptions, Emergency, TaskGains
+from elbowroom.control.config import (
+    Avoidance,
+    ControlOptions,
+    Emergency,
+    JointLimitOptions,
+    SensingOptions,
+    TaskGains,
+)
+from elbowroom.control.disturbance import Observer
 from elbowroom.errors import ElbowroomError, InputError, ModelError, UnreachableError
 from elbowroom.sim.loop import LoopOptions
 from elbowroom.sim.plant import Friction, Payload
@@ -201,12 +209,25 @@ def _camera(scenario: Scenario) -> Camera | None:
         return None
     from elbowroom.camera import Camera
 
-    opts = s.model_dump(exclude={"kind", "eye", "target", "up", "self_filter", "seed"})
+    opts = s.model_dump(
+        exclude={
+            "kind", "eye", "target", "up", "self_filter", "seed",
+            "track", "max_age", "stop_age", "degraded_speed", "tracker",
+        }
+    )  # fmt: skip
     seed = scenario.sim.seed if s.seed is None else s.seed
     try:
         return Camera.look_at(s.eye, s.target, s.up, seed=seed, **opts)
     except InputError as exc:
         raise _reprefix(exc, "camera", "sensor") from None
+
+
+def _sensing(scenario: Scenario) -> dict[str, Any]:
+    """The loop's tracking options from ``[sensor]`` (none without a camera)."""
+    s = scenario.sensor
+    if s is None:
+        return {}
+    return dict(tracker=s.tracker.options() if s.track else None)
 
 
 def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
@@ -228,19 +249,52 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
         avoidance.matrices(r)
         gains = TaskGains(kp=c.gains.kp, kd=c.gains.kd)
         gains.matrices(m)
+        observer = Observer(**c.observer.model_dump())
+        if observer.enabled:
+            from elbowroom.control.registry import _factories
+
+            factory = _factories().get(c.controller)
+            if getattr(factory, "mode", "torque") != "torque":
+                raise InputError(
+                    "control.observer.enabled",
+                    True,
+                    f"the {c.controller!r} controller commands velocities, which the drive's "
+                    "servo tracks: there is no torque to compensate; use a torque-level "
+                    "controller (inverse_dynamics, none, gradient_projection) or set "
+                    "control.observer.enabled = false",
+                )
         return ControlOptions(
             period=c.period,
             task=scenario.task.space,
             gains=gains,
             avoidance=avoidance,
             emergency=Emergency(**e.model_dump()),
+            joint_limits=_joint_limits(scenario),
+            sensing=_sensing_ages(scenario),
             damping_threshold=c.damping_threshold,
             damping_max=c.damping_max,
             saturate=c.saturate,
             hold_damping=c.hold_damping,
+            observer=observer,
         )
     except InputError as exc:
         raise _reprefix(exc, "gains", "control.gains") from None
+
+
+def _sensing_ages(scenario: Scenario) -> SensingOptions:
+    """``[sensor] max_age, stop_age, degraded_speed`` for the controller (defaults without one)."""
+    s = scenario.sensor
+    if s is None:
+        return SensingOptions()
+    return SensingOptions(max_age=s.max_age, stop_age=s.stop_age, degraded_speed=s.degraded_speed)
+
+
+def _joint_limits(scenario: Scenario) -> JointLimitOptions:
+    j = scenario.joint_limits
+    a_max = j.a_max
+    if a_max is not None and not isinstance(a_max, (int, float)):
+        a_max = tuple(float(v) for v in a_max)
+    return JointLimitOptions(enabled=j.enabled, margin=j.margin, K=j.K, a_max=a_max)
 
 
 def _check_clearance(robot: Robot, q0: np.ndarray, obstacles: tuple[Obstacle, ...]) -> None:
@@ -295,6 +349,7 @@ def build_setup(scenario: Scenario) -> Setup:
         seed=sim.seed,
         camera=camera,
         self_filter=True if scenario.sensor is None else scenario.sensor.self_filter,
+        **_sensing(scenario),
     )
     return Setup(
         scenario=scenario,
