@@ -25,6 +25,7 @@ REQUIRED = (
     "ratio_neo_over_step",
     "ratio_step_over_floor",
     "realtime_factor_seed",
+    "ratio_protection_on_over_off",
 )
 TARGETS = (
     "step_median",
@@ -35,6 +36,7 @@ TARGETS = (
     "linear_in_cloud",
     "cloud_50k",
     "realtime_factor_seed",
+    "protection_cost",
 )
 # Block the peer's import in the child process, then run the command line.
 _NO_PEER = (
@@ -80,6 +82,14 @@ def _check_document(doc: dict[str, Any]) -> None:
         if r["robot"] == "seed7" and r["obstacles"] == "spheres" and r["count"] == 2
     )
     assert doc["controller_step_us_median"] == seed2["median_us"]
+    # the protective terms' cost: the same scene without them, in the same run
+    prot = {r["robot"]: r for r in doc["protection"]}
+    assert set(prot) == {"seed7", "panda"}
+    assert prot["seed7"]["on_median_us"] == seed2["median_us"]
+    assert _close(
+        doc["ratio_protection_on_over_off"],
+        prot["seed7"]["on_median_us"] / prot["seed7"]["off_median_us"],
+    )
     assert doc["controller_step_us_p99"] == seed2["p99_us"]
     assert doc["floor_us_median"] == doc["floor"]["seed7"]["median_us"]
     assert _close(

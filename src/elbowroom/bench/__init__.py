@@ -6,7 +6,9 @@ percentile [µs]):
 
 1. the controller step (``inverse_dynamics``, pose task) on ``seed7`` and
    ``panda`` with 1, 2, 10 and 100 sphere obstacles and with a point cloud of
-   1k, 10k and 50k points (:mod:`elbowroom.bench.cases`);
+   1k, 10k and 50k points (:mod:`elbowroom.bench.cases`), and with 2 spheres once more
+   without the protective terms of SPEC §9 (:func:`protection_off`): their cost as a
+   ratio measured in the same run;
 2. the floor: Pinocchio's ``computeAllTerms`` plus one end-effector frame
    Jacobian, on the states the 2-sphere step visited;
 3. the peers on the Panda's sphere scenes: NEO on Robotics Toolbox for Python
@@ -126,11 +128,23 @@ def _say(progress: Progress | None, text: str) -> None:
         progress(text)
 
 
+def protection_off() -> Any:
+    """The default controller options without the protective terms of SPEC §9 (joint-limit
+    potential and guard, speed-and-separation monitoring): the step as it was before them,
+    to measure what they cost in the same run."""
+    from elbowroom.control.config import ControlOptions, Emergency, JointLimitOptions
+
+    return ControlOptions(
+        emergency=Emergency(ssm=False), joint_limits=JointLimitOptions(enabled=False)
+    )
+
+
 def _controller_section(
     cfg: Settings, progress: Progress | None
-) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+) -> tuple[list[dict[str, Any]], dict[str, Any], list[dict[str, Any]]]:
     rows: list[dict[str, Any]] = []
     floors: dict[str, Any] = {}
+    protection: list[dict[str, Any]] = []
     for name in ROBOTS:
         scenes = [("spheres", c) for c in SPHERE_COUNTS] + [("cloud", p) for p in CLOUD_SIZES]
         for kind, size in scenes:
@@ -142,13 +156,32 @@ def _controller_section(
             record, q, dq = step_case(case, "inverse_dynamics", cfg.steps, cfg.warmup)
             rows.append(record)
             if kind == "spheres" and size == 2:
+                _say(progress, f"controller step without joint limits and SSM: {name}, 2 spheres")
+                off, _, _ = step_case(
+                    case, "inverse_dynamics", cfg.steps, cfg.warmup, protection_off()
+                )
+                protection.append(
+                    {
+                        "robot": name,
+                        "what": "inverse_dynamics, 2 spheres: the default step (joint limits, SSM) "
+                        "against the same without them, same run",
+                        "on_median_us": record["median_us"],
+                        "off_median_us": off["median_us"],
+                        "off_p99_us": off["p99_us"],
+                        "emergency_periods_on": record["emergency_periods"],
+                        "emergency_periods_off": off["emergency_periods"],
+                        "ratio_on_over_off": round(record["median_us"] / off["median_us"], 3)
+                        if off["median_us"]
+                        else None,
+                    }
+                )
                 _say(progress, f"floor: {name}")
                 floors[name] = {
                     "robot": name,
                     "what": "pinocchio.computeAllTerms + getFrameJacobian (LOCAL_WORLD_ALIGNED, end effector)",
                     **floor_case(case.robot, q, dq, cfg.floor_calls, cfg.warmup),
                 }
-    return rows, floors
+    return rows, floors, protection
 
 
 def _peer_section(cfg: Settings, progress: Progress | None) -> dict[str, Any]:
@@ -246,7 +279,7 @@ def run_bench(
 
     cfg = settings(quick, scale)
     started = _dt.datetime.now(_dt.UTC)
-    controller, floors = _controller_section(cfg, progress)
+    controller, floors, protection = _controller_section(cfg, progress)
     peers = _peer_section(cfg, progress)
     simulation = _simulation_section(cfg, progress)
     notes = [
@@ -273,6 +306,7 @@ def run_bench(
     }
     sections = {
         "controller": controller,
+        "protection": protection,
         "floor": floors,
         "peers": peers,
         "simulation": simulation,

@@ -199,7 +199,11 @@ def build_case(robot_name: str, kind: str, size: int) -> Case:
 
 
 def step_case(
-    case: Case, controller: str, steps: int, warmup: int
+    case: Case,
+    controller: str,
+    steps: int,
+    warmup: int,
+    options: ControlOptions | None = None,
 ) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
     """Time ``controller.step`` over ``warmup + steps`` periods of ``case``.
 
@@ -207,7 +211,7 @@ def step_case(
     start (controller reset, arm at rest at ``q0``, obstacles at their ``t = 0``
     places), so that a long measurement repeats the same motion instead of
     driving the arm ever further along the line. The first ``warmup`` periods
-    are not counted.
+    are not counted. ``options``: the controller's options (default: its own).
 
     Returns the record (median and p99 [µs] of the counted steps, the closest
     approach [m], the mean number of obstacles inside ``d_safe``, periods in
@@ -215,7 +219,7 @@ def step_case(
     ``dq`` (steps, n) the counted steps were given.
     """
     robot = case.robot
-    ctl = make_controller(controller, robot, case.reference)
+    ctl = make_controller(controller, robot, case.reference, options)
     gc.collect()  # start each case without the previous ones' garbage
     n = robot.n
     total = warmup + steps

@@ -103,6 +103,9 @@ def summary(sections: dict[str, Any]) -> dict[str, Any]:
         "ratio_step_over_floor": _ratio(step, floor_seed),
         "realtime_factor_seed": _rtf(sims, "seed", "mujoco"),
         "realtime_factor_seed_ideal": _rtf(sims, "seed", "ideal"),
+        "ratio_protection_on_over_off": _get(
+            _find(sections.get("protection", []), robot="seed7"), "ratio_on_over_off"
+        ),
     }
 
 
@@ -173,6 +176,12 @@ def targets(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
             ">=",
             20,
         ),
+        "protection_cost": _target(
+            "step with joint limits and SSM / without, seed7, 2 spheres, same run (x)",
+            doc.get("ratio_protection_on_over_off"),
+            "<=",
+            1.15,
+        ),
     }
 
 
@@ -214,6 +223,13 @@ def print_report(doc: dict[str, Any], console: Console) -> None:
             _f(r["inside_d_safe_mean"], ".2f"),
         )
     console.print(steps)
+    for r in doc.get("protection", []):
+        console.print(
+            f"{r['robot']}: the step with joint limits and SSM {_f(r['on_median_us'])} us, "
+            f"without {_f(r['off_median_us'])} us ({_f(r['ratio_on_over_off'], '.3f')}x)",
+            markup=False,
+            highlight=False,
+        )
 
     peers = Table(title="floor and peers [us]")
     for col in ("what", "robot, scene", "median", "p99", "/ elbowroom step"):
