@@ -43,6 +43,8 @@ class EmergencyState:
         self.entries = 0
         self.speed_cap = 1.0
         self.forced = False
+        self.just_left = False
+        self.yield_w = 0.0
 
     def _enter(self) -> None:
         self.active = True
@@ -51,6 +53,7 @@ class EmergencyState:
         self.override.stop()
 
     def _leave(self) -> None:
+        self.just_left = True
         self.active = False
         self.override.set_target(self.speed_cap)
 
@@ -132,3 +135,4 @@ class EmergencyState:
             self.gain = min(target, self.gain + rate)
         elif self.gain > target:
             self.gain = max(target, self.gain - rate)
+        self.yield_w = self.yield_weight

@@ -30,6 +30,7 @@ farther from its limits than it can travel at ``dq_max`` before stopping.
 from __future__ import annotations
 
 import math
+from operator import sub
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -119,10 +120,8 @@ class JointLimitTerm:
     def near(self, q: list[float]) -> bool:
         """True when some joint is inside its band or within reach of its guard (the
         potential or the guard may act); False: neither can, the step may skip both."""
-        for x, lo, hi in zip(q, self._lo_in, self._hi_in, strict=True):  # noqa: SIM110 (a loop beats any(...))
-            if x < lo or x > hi:
-                return True
-        return False
+        # Two C-level passes: cheaper than a Python loop over the joints.
+        return max(map(sub, self._lo_in, q)) > 0.0 or max(map(sub, q, self._hi_in)) > 0.0
 
     def torque(self, q: list[float]) -> np.ndarray | None:
         """``tau_q`` (n,) [N m], or None when no joint is inside its band (the common case)."""

@@ -128,13 +128,13 @@ class VelocityController(RedundancyController):
         N = ns.N
         tau_v, distances, forces = self._repulsion(t, q, obstacles)
         jl = self._jl
-        tau_q = jl.torque(q.tolist()) if jl is not None and jl.near(q.tolist()) else None
+        tau_q = jl.torque(self._ql) if jl is not None and jl.near(self._ql) else None
         f_N = N @ (tau_v if tau_q is None else tau_v + tau_q)
         self._monitor(t, q, dq, distances, obstacles)
         v_task = vel_d[rows] + self.emergency.gain * self.kp * err[rows]
         dx_N = self._self_motion(f_N)
         dq_cmd = ns.pinv @ v_task + N.T @ dx_N
-        w = self.emergency.yield_weight
+        w = self.emergency.yield_w
         if w > 0.0 and self.options.emergency.joint_space_repulsion:
             dq_cmd = dq_cmd + (w / self.joint_damping) * tau_v
         saturated = at_limit = False

@@ -58,6 +58,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_OBSTACLES: tuple[()] = ()
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
+_NO_UL = np.zeros((0, 2))
 _tuple_new = tuple.__new__
 #: A measured joint speed beyond this many times its ``dq_max`` is not a state the arm
 #: can be in (a sensor or driver fault): the step sends the safe command, flagged.
@@ -146,12 +147,14 @@ class RedundancyController(Controller):
             [av.d_lim, self.period + em.stop_time, em.margin, em.hysteresis, em.closing_tolerance]
         )
         self._ssm_t_total = self.period + em.stop_time
+        self._support = self.geometry._support
         self._unc: tuple[Any, np.ndarray, np.ndarray] = (None, np.zeros(0), np.zeros(0))
         self._resume = ResumeCheck(self, em.resume_horizon)
         self._resume_args: tuple[Any, ...] = ()
         self._stale = False
         # The safe hold damps at most this speed (an impossible reading is not acted on).
         self._dq_hold = np.where(finite, INVALID_SPEED_FACTOR * robot.dq_max, 1e3)
+        self._ql: list[float] = []  # this step's q as floats (set by _check_state)
         self._dq_absurd_min = min(self._dq_absurd) if self._dq_absurd is not None else math.inf
         self.joint_limits = JointLimitTerm(robot, opts.joint_limits, self.period)
         self._jl: JointLimitTerm | None = self.joint_limits if self.joint_limits.active else None
@@ -227,7 +230,8 @@ class RedundancyController(Controller):
         # NaN or inf anywhere makes the sum non-finite (summed as floats: cheaper than
         # numpy's reductions on 7 numbers).
         dql = dq.tolist()
-        if not math.isfinite(sum(q.tolist()) + sum(dql)):
+        ql = self._ql = q.tolist()  # the joint-limit terms read it again
+        if not math.isfinite(sum(ql) + sum(dql)):
             return q, dq, False
         absurd = self._dq_absurd
         if absurd is None or max(map(abs, dql)) <= self._dq_absurd_min:
@@ -429,22 +433,7 @@ class RedundancyController(Controller):
         Without ``ssm``, the seed's rule on ``min_j d_j``. When the state is left, the
         reference blends back onto the path from where the arm is (:meth:`_rejoined`).
         """
-        was_active = self.emergency.active
-        self._advance_emergency(t, q, dq, distances, obstacles, rows)
-        rejoin = self.options.emergency.rejoin_time > 0.0
-        if rejoin and was_active and not self.emergency.active and self._err_last is not None:
-            self._rejoin = (self._k, self._err_last.copy())
-
-    def _advance_emergency(
-        self,
-        t: float,
-        q: np.ndarray,
-        dq: np.ndarray,
-        distances: np.ndarray,
-        obstacles: Any,
-        rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
-    ) -> None:
-        """:meth:`_monitor`'s update of the emergency state."""
+        em, dt = self.emergency, self.period
         em, dt = self.emergency, self.period
         stamp = getattr(obstacles, "stamp", None)
         age = 0.0
@@ -459,13 +448,32 @@ class RedundancyController(Controller):
             em.force(silent > sense.stop_age)
         if not self._ssm:
             em.update(_least(distances), dt)
-            return
-        k = distances.size
-        if k == 0:
-            self._resume_args = (t, q, obstacles, _EMPTY)
+        elif not distances.size:
+            self._resume_args = (t, q, obstacles, _NO_UL)
             em.update_ssm(CLEAR, dt, self._path_clear)
-            return
-        ul, raw = self._uncertainty(obstacles, k)
+        else:
+            self._scan_obstacles(t, q, dq, distances, obstacles, rows, stamp, age)
+        if em.just_left:  # the reference blends back onto the path from where the arm is
+            em.just_left = False
+            if self.options.emergency.rejoin_time > 0.0 and self._err_last is not None:
+                self._rejoin = (self._k, self._err_last.copy())
+
+    def _scan_obstacles(
+        self,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        distances: np.ndarray,
+        obstacles: Any,
+        rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+        stamp: float | None,
+        age: float,
+    ) -> None:
+        """The speed-and-separation pass of :meth:`_monitor` over ``k >= 1`` obstacles."""
+        k = distances.size
+        cached, ul, raw = self._unc
+        if cached is not obstacles or ul.shape[0] != k:
+            ul, raw = self._uncertainty(obstacles, k)
         if stamp is not None and raw.any():  # raw sensed data: its age is reaction time
             ul = ul.copy()
             ul[:, 1] = raw * (age if math.isfinite(age) else 0.0)
@@ -475,15 +483,16 @@ class RedundancyController(Controller):
         else:
             p = self.last_proximity
             F, joint, Jw = rows_of(p), p.joint, self._data.J
-        code = self._scan(F, joint, Jw, self.geometry._support, dq, ul, self._ssm_prm)
-        self._resume_args = (t, q, obstacles, ul[:, 0])
-        em.update_ssm(code, dt, self._path_clear)
+        code = self._scan(F, joint, Jw, self._support, dq, ul, self._ssm_prm)
+        self._resume_args = (t, q, obstacles, ul)
+        self.emergency.update_ssm(code, self.period, self._path_clear)
 
     def _path_clear(self) -> bool | None:
         """One sample of the resume check (:class:`~elbowroom.control.ssm.ResumeCheck`)."""
-        t, q, obstacles, unc = self._resume_args
-        if not len(unc):
+        t, q, obstacles, ul = self._resume_args
+        if not len(ul):
             return True
+        unc = ul[:, 0]
         em = self.options.emergency
         threshold = self.law.d_lim + em.margin + em.hysteresis
         return self._resume.step(t, q, obstacles, unc, threshold)
@@ -758,10 +767,10 @@ class InverseDynamicsController(RedundancyController):
         model torque is compensated, ``tau - r_hat``, before the clip, and the command as
         sent is recorded: the observer's next period integrates it."""
         jl = self._jl
-        near = jl is not None and jl.near(q.tolist())  # False: no joint-limit term can act
+        near = jl is not None and jl.near(self._ql)  # False: no joint-limit term can act
         if near and jl is not None and jl.K > 0.0:
             ddq, f_N = self._joint_limit_potential(q, ddq, f_N)
-        w = self.emergency.yield_weight
+        w = self.emergency.yield_w
         a = self._joint_acceleration(q, ddq, tau_v if w == 1.0 else w * tau_v) if w > 0.0 else ddq
         saturated = at_limit = False
         limits = self.options.saturate
