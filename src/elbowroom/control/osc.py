@@ -234,7 +234,8 @@ class RedundancyController(Controller):
         if not math.isfinite(sum(ql) + sum(dql)):
             return q, dq, False
         absurd = self._dq_absurd
-        if absurd is None or max(map(abs, dql)) <= self._dq_absurd_min:
+        lim = self._dq_absurd_min
+        if absurd is None or (max(dql) <= lim and min(dql) >= -lim):
             return q, dq, True
         return q, dq, not self._exceeds(dql, absurd)
 
