@@ -435,7 +435,6 @@ class RedundancyController(Controller):
         reference blends back onto the path from where the arm is (:meth:`_rejoined`).
         """
         em, dt = self.emergency, self.period
-        em, dt = self.emergency, self.period
         stamp = getattr(obstacles, "stamp", None)
         age = 0.0
         if stamp is not None:
