@@ -263,7 +263,14 @@ def rect(b: Browser, selector: str, context: int | None = None) -> dict[str, flo
 
 
 # -------------------------------------------------------------------- the run
-SHORT = ("trajectory[0].duration=1.5", "sim.duration=1.5", "control.period=0.002")
+# The seed's motion 4.7 times faster: speed-and-separation monitoring would (rightly) stop
+# it short of the ball, so it is off here, where the page must show the arm pushed away.
+SHORT = (
+    "trajectory[0].duration=1.5",
+    "sim.duration=1.5",
+    "control.period=0.002",
+    "emergency.ssm=false",
+)
 T_EARLY, T_LATE = 0.1, 0.7  # before the arm nears the ball, and while it is pushed away
 
 
