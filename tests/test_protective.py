@@ -256,3 +256,20 @@ def test_stale_sensing_caps_the_speed_and_silence_stops() -> None:
         t = k * h
         cmd = ctl.step(t, q, np.zeros(7), seen(t, t - 0.03, t))
     assert not cmd.info.emergency and not cmd.info.stale_sensing and cmd.info.speed == 1.0
+
+
+def test_tracked_runs_log_room_for_every_track() -> None:
+    """The number of tracks changes from frame to frame: the controller's per-obstacle
+    columns keep room for TRACKED_COLUMNS of them (padded with inf / 0), exact sets their own."""
+    from types import SimpleNamespace
+
+    from elbowroom.sim.log import SimLog
+    from elbowroom.sim.loop import TRACKED_COLUMNS, _put, _size_controller_columns
+
+    info = SimpleNamespace(distances=np.array([0.2]), f_N=np.zeros(1))
+    log = _size_controller_columns(SimLog.allocate(5, 7, 1e-3, k=1), info, tracked=True)
+    assert log.d_seen.shape == (5, TRACKED_COLUMNS) and log.f_v.shape == (5, TRACKED_COLUMNS)
+    _put(log.d_seen, 0, np.array([0.2, 0.3, 0.4]), np.inf)
+    assert log.d_seen[0, :3].tolist() == [0.2, 0.3, 0.4] and np.isinf(log.d_seen[0, 3:]).all()
+    exact = _size_controller_columns(SimLog.allocate(5, 7, 1e-3, k=1), info)
+    assert exact.d_seen.shape == (5, 1)

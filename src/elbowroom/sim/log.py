@@ -19,7 +19,7 @@ x, x_d             (T, 4, 4)    true and desired end-effector pose
 ee_error           (T,)         ``|p_d - p|`` [m], true position
 ee_rot_error       (T,)         rotation angle between desired and true orientation [rad]
 d                  (T, k)       true signed distance arm-obstacle j [m] (the plant's obstacles)
-d_seen             (T, kc)      the controller's ``d_j`` [m] (a camera's cloud counts as one)
+d_seen             (T, kc)      the controller's ``d_j`` [m] (a camera's cloud counts as one; tracks: up to 8)
 f_v                (T, kc)      repulsive magnitudes ``f_v(d_j)`` [N]
 f_N                (T, r)       generalized force on the self-motion coordinates
 dx_N               (T, r)       self-motion velocity ``x_N' = N q'``

@@ -264,6 +264,7 @@ def simulate(
         else None
     )
     truth = ObstacleSet(obstacles)
+    tracked = feed is not None and feed.tracker is not None
     pending: deque[np.ndarray | VelocityCommand] = deque()
     hold = _hold_command(controller, q0)
     bar = _progress(options)
@@ -322,7 +323,7 @@ def simulate(
                 log.dq_meas[k] = dqm
             log.x_d[k] = info.x_d
             if k == 0:
-                log = _size_controller_columns(log, info)
+                log = _size_controller_columns(log, info, tracked)
             _put(log.d_seen, k, info.distances, np.inf)
             _put(log.f_v, k, info.forces, 0.0)
             _put(log.f_N, k, info.f_N, 0.0)
@@ -391,10 +392,19 @@ def _write_scalars(log: SimLog, rows: list[tuple[Any, ...]]) -> None:
         arr[: len(rows)] = np.asarray(values, dtype=arr.dtype)
 
 
-def _size_controller_columns(log: SimLog, info: Any) -> SimLog:
-    """Reallocate the controller's per-obstacle and self-motion columns to the sizes of the first step."""
+#: With tracked sensing the number of obstacles the controller sees changes from frame to
+#: frame: its per-obstacle columns keep room for this many tracks (the rest are cut).
+TRACKED_COLUMNS = 8
+
+
+def _size_controller_columns(log: SimLog, info: Any, tracked: bool = False) -> SimLog:
+    """Reallocate the controller's per-obstacle and self-motion columns to the sizes of the
+    first step (at least :data:`TRACKED_COLUMNS` obstacles with tracked sensing, padded
+    with ``inf`` distances and zero forces while fewer are tracked)."""
     T = log.t.shape[0]
     kc = int(np.size(info.distances))
+    if tracked:
+        kc = max(kc, TRACKED_COLUMNS)
     r = int(np.size(info.f_N))
     if log.d_seen.shape[1] != kc:
         log.d_seen = np.full((T, kc), np.inf)
