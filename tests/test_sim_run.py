@@ -15,7 +15,7 @@ import elbowroom as er
 from elbowroom.control.base import Command, Controller
 from elbowroom.control.config import ControlOptions
 from elbowroom.errors import ElbowroomError
-from elbowroom.scenario import load_scenario
+from elbowroom.scenario import builtin_scenarios, load_scenario
 from elbowroom.sim import new_run_dir, run_scenario
 from elbowroom.trajectory.base import Trajectory
 from test_sim_testcontroller import JointPD, make_joint_pd
@@ -126,21 +126,7 @@ def test_new_run_dir_is_unique(tmp_path: Path) -> None:
     assert a != b and a.is_dir() and b.is_dir() and a.name.startswith("seed-")
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "seed",
-        "crossing",
-        "two_obstacles",
-        "point_cloud",
-        "camera_latency",
-        "unavoidable",
-        "falling_ball",
-        "pincer",
-        "seed5",
-        "iiwa14",
-    ],
-)
+@pytest.mark.parametrize("name", sorted(builtin_scenarios()))
 def test_every_builtin_runs_end_to_end_briefly(name: str, tmp_path: Path) -> None:
     """0.15 s of every built-in on MuJoCo with the test controller: no error, no contact, no NaN."""
     result = run_scenario(
