@@ -9,7 +9,8 @@ import pytest
 
 import elbowroom as er
 from elbowroom.errors import InputError, UnknownNameError
-from elbowroom.sim.plant import Friction, Payload, SimulationError, VelocityCommand, make_plant
+from elbowroom.sim.plant import Friction, Payload, SimulationError, VelocityCommand
+from elbowroom.sim.plants import make_plant
 
 Q0 = np.array([0.2, 0.6, -0.3, -1.3, 0.4, 0.8, 0.1])
 

@@ -240,12 +240,13 @@ def run(
     from elbowroom.report.html import scenario_text, write_report
     from elbowroom.report.replay import write_replay
     from elbowroom.scenario import load_scenario
+    from elbowroom.sim.plants import PLANTS
     from elbowroom.sim.run import new_run_dir, run_scenario
 
-    if plant is not None and plant not in ("mujoco", "ideal"):
+    if plant is not None and plant not in PLANTS:
         from elbowroom.errors import InputError
 
-        raise InputError("--plant", plant, "expected 'mujoco' or 'ideal'")
+        raise InputError("--plant", plant, "expected " + " or ".join(map(repr, PLANTS)))
     sc = load_scenario(scenario, set_ or [], check=False)
     out_dir = out if out is not None else new_run_dir("runs", sc.name or "run")
     result = run_scenario(sc, out_dir, plant=plant)

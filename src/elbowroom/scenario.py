@@ -32,7 +32,7 @@ import types
 from collections.abc import Iterable, Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import (
     AfterValidator,
@@ -54,6 +54,7 @@ from elbowroom.control.config import (
 )
 from elbowroom.errors import InputError, UnknownNameError
 from elbowroom.robot.description import TransformSpec
+from elbowroom.sim.plants import PLANTS
 from elbowroom.tracker import TrackerOptions
 from elbowroom.trajectory.entries import TrajectoryEntry
 
@@ -444,18 +445,22 @@ class NoiseSection(_Section):
     dq: NonNegative = 0.0
 
 
-_PLANT_INTEGRATORS = {
-    "mujoco": ("implicitfast", "RK4", "Euler", "implicit"),
-    "ideal": ("RK4", "Euler"),
-}
+# Plant names and integrators from the plants' own table (sim/plants.py).
+_PLANT_INTEGRATORS = {name: kind.integrators for name, kind in PLANTS.items()}
+if TYPE_CHECKING:  # built from the table at run time; plain strings to the type checker
+    _PlantName = str
+    _Integrator = str
+else:
+    _PlantName = Literal[tuple(PLANTS)]
+    _Integrator = Literal[tuple(dict.fromkeys(i for k in PLANTS.values() for i in k.integrators))]
 
 
 class SimSection(_Section):
     """``[sim]``: duration, plant, integrator, substeps or timestep, realism options, seed."""
 
     duration: Positive | None = None
-    plant: Literal["mujoco", "ideal"] = "mujoco"
-    integrator: Literal["implicitfast", "RK4", "Euler", "implicit"] | None = None
+    plant: _PlantName = "mujoco"
+    integrator: _Integrator | None = None
     substeps: Annotated[Integer, Field(ge=1, le=1000)] | None = None
     timestep: Positive | None = None
     seed: Annotated[Integer, Field(ge=0)] = 0

@@ -1,7 +1,8 @@
 """Simulation: plants (MuJoCo, ideal), the fixed-rate loop and its log, metrics, scenario runs.
 
 - :mod:`~elbowroom.sim.plant`: the plant interface, realism options (:class:`Friction`,
-  :class:`Payload`), :func:`make_plant`;
+  :class:`Payload`); :mod:`~elbowroom.sim.plants`: the plants by name (:data:`PLANTS`),
+  :func:`make_plant`;
 - :mod:`~elbowroom.sim.ideal` / :mod:`~elbowroom.sim.mjplant`: the two plants;
   :mod:`~elbowroom.sim.mjscene`: obstacles as MuJoCo mocap bodies;
 - :mod:`~elbowroom.sim.loop`: :func:`simulate` (noise, delay, camera), :mod:`~elbowroom.sim.log`: :class:`SimLog`;
@@ -16,15 +17,14 @@ from elbowroom.sim.metrics import compute_metrics
 from elbowroom.sim.mjplant import MujocoPlant
 from elbowroom.sim.output import write_csv, write_metrics, write_npz
 from elbowroom.sim.plant import (
-    PLANTS,
     Contact,
     Friction,
     Payload,
     Plant,
     SimulationError,
     VelocityCommand,
-    make_plant,
 )
+from elbowroom.sim.plants import PLANTS, make_plant
 from elbowroom.sim.run import RunResult, VariantRun, new_run_dir, run_scenario
 from elbowroom.sim.setup import Setup, build_setup
 

@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from elbowroom.errors import InputError
 from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationError
+from elbowroom.sim.plants import PLANTS
 
 if TYPE_CHECKING:
     from elbowroom.obstacles import Obstacle
@@ -32,8 +33,8 @@ if TYPE_CHECKING:
 
 __all__ = ["INTEGRATORS", "IdealPlant"]
 
-#: Integrators of the ideal plant.
-INTEGRATORS = ("RK4", "Euler")
+#: Integrators of the ideal plant (its entry in :data:`~elbowroom.sim.plants.PLANTS`).
+INTEGRATORS = PLANTS["ideal"].integrators
 
 
 class IdealPlant(Plant):

@@ -24,6 +24,7 @@ import numpy as np
 from elbowroom.errors import InputError
 from elbowroom.sim.mjscene import add_obstacles, add_payload
 from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationError
+from elbowroom.sim.plants import PLANTS
 
 if TYPE_CHECKING:
     from elbowroom.obstacles import Obstacle
@@ -31,8 +32,8 @@ if TYPE_CHECKING:
 
 __all__ = ["INTEGRATORS", "MujocoPlant"]
 
-#: MuJoCo integrators accepted by the plant.
-INTEGRATORS = ("implicitfast", "RK4", "Euler", "implicit")
+#: MuJoCo integrators accepted by the plant (its entry in :data:`~elbowroom.sim.plants.PLANTS`).
+INTEGRATORS = PLANTS["mujoco"].integrators
 
 
 class MujocoPlant(Plant):

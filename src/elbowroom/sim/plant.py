@@ -53,14 +53,12 @@ if TYPE_CHECKING:
     from elbowroom.robot.model import Robot
 
 __all__ = [
-    "PLANTS",
     "Contact",
     "Friction",
     "Payload",
     "Plant",
     "SimulationError",
     "VelocityCommand",
-    "make_plant",
     "per_joint",
 ]
 
@@ -310,26 +308,3 @@ class Plant(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.robot.name!r}, substeps={self.substeps})"
-
-
-#: Plant names accepted by :func:`make_plant` and scenario files.
-PLANTS = ("mujoco", "ideal")
-
-
-def make_plant(
-    name: str, robot: Robot, obstacles: Sequence[Obstacle] = (), **options: Any
-) -> Plant:
-    """A plant by name: ``"mujoco"`` (:class:`~elbowroom.sim.mjplant.MujocoPlant`) or ``"ideal"``
-    (:class:`~elbowroom.sim.ideal.IdealPlant`); ``options`` go to its constructor
-    (``integrator``, ``substeps``, ``friction``, ``payload``, ``servo_hz``, ``servo_damping``)."""
-    if name == "mujoco":
-        from elbowroom.sim.mjplant import MujocoPlant
-
-        return MujocoPlant(robot, obstacles, **options)
-    if name == "ideal":
-        from elbowroom.sim.ideal import IdealPlant
-
-        return IdealPlant(robot, obstacles, **options)
-    from elbowroom.errors import UnknownNameError
-
-    raise UnknownNameError("plant", name, PLANTS)

@@ -82,7 +82,7 @@ class Setup:
 
     def make_plant(self, plant: str | None = None) -> Any:
         """A fresh plant (by default the scenario's) with this setup's options."""
-        from elbowroom.sim.plant import make_plant
+        from elbowroom.sim.plants import make_plant
 
         name = plant or self.plant
         options = dict(self.plant_options)
