@@ -190,3 +190,23 @@ def test_scalar_fast_path_equals_vectorized_sampling() -> None:
             assert np.abs(a.pos - b.pos[0]).max() < 1e-13
             assert np.abs(a.vel - b.vel[0]).max() < 1e-12
             assert np.abs(a.acc - b.acc[0]).max() < 1e-10
+
+
+@pytest.mark.parametrize("order", [3, 5])
+def test_a_scaled_spline_is_the_same_path_slower(order: int) -> None:
+    """Spline.scaled(k) rebuilds the spline (it stays a Spline, so retime keeps its jerk
+    and knots) and is exactly q(t / k): position, q'/k and q''/k^2 to 1e-10."""
+    from elbowroom.trajectory.joint import Spline
+
+    W = np.array([[0.0, 0.2], [0.3, -0.1], [0.1, 0.4], [0.5, 0.0]])
+    spline = Spline(np.array([0.0, 1.0, 2.5, 3.0]), W, order)
+    for k in (0.4, 1.7):
+        slow = spline.scaled(k)
+        assert isinstance(slow, Spline) and slow.duration == pytest.approx(3.0 * k)
+        t = np.linspace(0.0, spline.duration, 97)
+        a, b = spline.sample(t), slow.sample(t * k)
+        np.testing.assert_allclose(b.pos, a.pos, atol=1e-10)
+        np.testing.assert_allclose(b.vel, a.vel / k, atol=1e-10)
+        np.testing.assert_allclose(b.acc, a.acc / k**2, atol=1e-9)
+    with pytest.raises(InputError, match="factor"):
+        spline.scaled(0.0)

@@ -153,6 +153,17 @@ class Spline(Trajectory):
     def _eval(self, t: np.ndarray) -> Sample:
         return Sample(self._curve(t), self._d1(t), self._d2(t))
 
+    def scaled(self, factor: float) -> Spline:
+        """The same path ``factor`` times slower, rebuilt as a spline: the interpolating
+        spline is unique, so with times ``factor t_i`` and end derivatives scaled by
+        ``1/factor`` and ``1/factor^2`` it is exactly ``q(t / factor)``."""
+        if not (np.isfinite(factor) and factor > 0):
+            raise InputError("factor", factor, "must be a finite time-scaling factor > 0")
+        k, T = float(factor), self.duration
+        v0, v1 = self._d1(0.0) / k, self._d1(T) / k
+        a0, a1 = self._d2(0.0) / k**2, self._d2(T) / k**2
+        return Spline(self.times * k, self.waypoints, self.order, v0, v1, a0, a1)
+
     def jerk(self, t: np.ndarray | float | Sequence[float]) -> np.ndarray:
         """Third derivative ``(len(t), n)`` (piecewise constant for the cubic)."""
         times = as_times(t)

@@ -247,17 +247,4 @@ def retime(
     k *= 1.0 + RETIME_MARGIN
     if not exact and k <= 1.0 + RETIME_MARGIN and report.ok:
         return traj
-    return _rescale(traj, k)
-
-
-def _rescale(traj: Trajectory, k: float) -> Trajectory:
-    """``traj`` at ``k`` times its duration, rebuilt natively where possible."""
-    from elbowroom.trajectory.joint import Spline
-
-    if isinstance(traj, Spline):
-        # The interpolating spline is unique: with times k t_i and end derivatives
-        # scaled by 1/k and 1/k^2 it is exactly q(t / k).
-        v0, v1 = traj._d1(0.0) / k, traj._d1(traj.duration) / k
-        a0, a1 = traj._d2(0.0) / k**2, traj._d2(traj.duration) / k**2
-        return Spline(traj.times * k, traj.waypoints, traj.order, v0, v1, a0, a1)
-    return traj.scaled(k)
+    return traj.scaled(k)  # each trajectory rebuilds itself natively where it can
