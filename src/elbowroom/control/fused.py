@@ -855,22 +855,12 @@ class FusedStep:
     @classmethod
     def build(cls, ctl: Any) -> FusedStep | None:
         """The fused step for ``ctl``, or None (no numba, r != 1, a joint the compiled
-        chain does not know, or a law the kernel does not hold)."""
+        chain does not know). Whether ``ctl``'s law is the one the kernel holds is the
+        controller's to say (``InverseDynamicsController.keeps_fused_terms``): it builds
+        this only then."""
         kernel = fused_kernel()
         if kernel is None or ctl.r != 1 or ctl.nullspace._kernel is None:
             return None
-        from elbowroom.control.osc import InverseDynamicsController
-
-        # A subclass that changes a term the kernel computes keeps the unfused step.
-        for term in (
-            "_kinematics",
-            "_task_error",
-            "_arm_angle",
-            "_repulsion",
-            "_null_acceleration",
-        ):
-            if getattr(type(ctl), term) is not getattr(InverseDynamicsController, term):
-                return None
         if ctl.selfmotion.r != 1:
             return None
         chain = chain_kinematics(ctl.robot.model)

@@ -582,7 +582,25 @@ class InverseDynamicsController(RedundancyController):
         )
         # The whole step to q'' as one compiled call (control/fused.py), from the second
         # period on (the first orients the null space): None where it does not apply.
-        self._fused = FusedStep.build(self) if self._null_accelerate is not None else None
+        self._fused = (
+            FusedStep.build(self)
+            if self._null_accelerate is not None and type(self).keeps_fused_terms()
+            else None
+        )
+
+    #: The terms the fused kernel computes itself; a subclass that overrides any of them
+    #: changes the law and keeps the term-by-term step (:meth:`keeps_fused_terms`).
+    FUSED_TERMS = ("_kinematics", "_task_error", "_arm_angle", "_repulsion", "_null_acceleration")
+
+    @classmethod
+    def keeps_fused_terms(cls) -> bool:
+        """True when this class computes every one of :attr:`FUSED_TERMS` as the seed's
+        controller does, so that the fused compiled step (``control/fused.py``) gives its
+        numbers; a subclass overriding one runs the term-by-term step instead."""
+        return all(
+            getattr(cls, term) is getattr(InverseDynamicsController, term)
+            for term in cls.FUSED_TERMS
+        )
 
     def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
