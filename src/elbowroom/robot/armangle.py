@@ -27,8 +27,8 @@ import pinocchio as pin
 from elbowroom.errors import ElbowroomError, InputError
 
 if TYPE_CHECKING:
-    from elbowroom.robot.ik import IKSolution
     from elbowroom.robot.model import Robot
+    from elbowroom.robot.pose import IKSolution
 
 #: |z x u| below which the reference direction switches from world z to world x.
 VERTICAL_TOL = 1e-2
@@ -190,7 +190,7 @@ def srs_ik_branches(robot: Robot, pose: Any, psi: float, q0: Any = None) -> list
     joints 2, 4, 6.
     """
     from elbowroom.robot.dh import is_srs_standard
-    from elbowroom.robot.ik import IKSolution, check_pose, pose_error
+    from elbowroom.robot.pose import IKSolution, check_pose, pose_error
 
     require_srs(robot)
     if not is_srs_standard(robot.convention, list(robot.dh_rows)):

@@ -60,7 +60,7 @@ def _vec3(value: Any, field: str) -> np.ndarray:
 
 
 def _pose(value: Any, field: str) -> np.ndarray:
-    from elbowroom.robot.ik import check_pose
+    from elbowroom.robot.pose import check_pose
 
     return check_pose(value, field)
 
