@@ -5,7 +5,15 @@ through :func:`make_controller` or their modules.
 """
 
 from elbowroom.control.base import Command, Controller, Status, StepInfo
-from elbowroom.control.config import Avoidance, ControlOptions, Emergency, TaskGains
+from elbowroom.control.config import (
+    Avoidance,
+    ControlOptions,
+    Emergency,
+    JointLimitOptions,
+    SensingOptions,
+    TaskGains,
+)
+from elbowroom.control.disturbance import Observer
 from elbowroom.control.potential import (
     RelativeVelocity,
     Repulsion,
@@ -25,9 +33,12 @@ __all__ = [
     "ControlOptions",
     "Controller",
     "Emergency",
+    "JointLimitOptions",
+    "Observer",
     "RelativeVelocity",
     "Repulsion",
     "RepulsiveLaw",
+    "SensingOptions",
     "Status",
     "StepInfo",
     "TaskGains",
