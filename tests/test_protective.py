@@ -273,3 +273,30 @@ def test_tracked_runs_log_room_for_every_track() -> None:
     assert log.d_seen[0, :3].tolist() == [0.2, 0.3, 0.4] and np.isinf(log.d_seen[0, 3:]).all()
     exact = _size_controller_columns(SimLog.allocate(5, 7, 1e-3, k=1), info)
     assert exact.d_seen.shape == (5, 1)
+
+
+@pytest.mark.parametrize("name", ["panda", "iiwa14"])
+def test_the_guard_holds_on_other_arms(name: str) -> None:
+    """The same demand on other arms: joint 4 asked 0.25 rad past its upper limit. With
+    the guard it stays within 1e-3 rad (measured: 0.1 mrad on panda, 0 on iiwa14), flagged;
+    without it the joint follows the reference 0.25 rad past."""
+    from elbowroom.sim.ideal import IdealPlant
+    from elbowroom.sim.loop import LoopOptions, simulate
+    from elbowroom.sim.metrics import compute_metrics
+
+    robot = er.load_robot(name)
+    q0 = 0.5 * (robot.q_min + robot.q_max)
+    q0[3] = robot.q_max[3] - 0.3
+    q1 = q0.copy()
+    q1[3] = robot.q_max[3] + 0.25
+    ref = TaskFromJoint(er.plan_joint([q0, q1], [0.0, 1.0]), robot)
+    figures = {}
+    for enabled in (True, False):
+        opts = ControlOptions(joint_limits=JointLimitOptions(enabled=enabled))
+        ctl = make_controller("inverse_dynamics", robot, ref, opts)
+        log = simulate(ctl, IdealPlant(robot), LoopOptions(duration=1.5, progress=False), q0)
+        figures[enabled] = compute_metrics(log)
+    on, off = figures[True], figures[False]
+    assert on["joint_limit_margin_min_rad"] >= -LIMIT_TOLERANCE, on["joint_limit_margin_min_rad"]
+    assert on["joint_limit_steps"] > 0 and on["joint_limit_margin_joint"] == 4
+    assert off["joint_limit_margin_min_rad"] < -0.2
