@@ -30,7 +30,7 @@ from elbowroom.bench.cases import sphere_specs
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import numba_enabled
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

@@ -46,14 +46,14 @@ import coal
 import numpy as np
 
 import elbowroom as er
-from elbowroom.camera import Camera
 from elbowroom.control.potential import RepulsiveLaw, repulsion
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere, distance
 from elbowroom.geometry.batch import capsules_vs_spheres
 from elbowroom.geometry.cloud import segments_to_cloud
 from elbowroom.geometry.compiled import compiled_kernels, numba_enabled
-from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet
-from elbowroom.proximity import arm_geometry
+from elbowroom.scene.camera import Camera
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet
+from elbowroom.scene.proximity import arm_geometry
 
 
 def median_us(fn: Callable[[], object], batches: int = 25, per_batch: int = 200) -> float:

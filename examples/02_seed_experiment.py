@@ -12,7 +12,7 @@ from pathlib import Path
 import elbowroom as er
 from elbowroom.report.figures import write_run_figures
 from elbowroom.scenario import load_scenario
-from elbowroom.sim.run import run_scenario
+from elbowroom.scenario.run import run_scenario
 
 
 def main() -> None:

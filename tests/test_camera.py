@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import elbowroom as er
-from elbowroom.camera import Camera
 from elbowroom.errors import InputError
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere, distance
 from elbowroom.geometry.raycast import ray_box, ray_capsule, ray_sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.camera import Camera
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
 
 
 def scene() -> list[Any]:

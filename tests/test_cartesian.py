@@ -75,12 +75,19 @@ def test_tangent_joins_are_passed_at_speed() -> None:
     """Line, tangent quarter circle, line: one run, velocity continuous and non-zero at joins."""
     start = pose([0.0, 0.0, 0.5], [0, 0, 0])
     r = 0.1
-    path = er.plan_path(start, [
-        {"kind": "line", "to": [0.2, 0.0, 0.5]},
-        {"kind": "arc", "via": [0.2 + r * np.sin(np.pi / 4), r - r * np.cos(np.pi / 4), 0.5],
-         "to": [0.2 + r, r, 0.5]},
-        {"kind": "line", "to": [0.2 + r, 0.3, 0.5]},
-    ], duration=3.0)
+    path = er.plan_path(
+        start,
+        [
+            {"kind": "line", "to": [0.2, 0.0, 0.5]},
+            {
+                "kind": "arc",
+                "via": [0.2 + r * np.sin(np.pi / 4), r - r * np.cos(np.pi / 4), 0.5],
+                "to": [0.2 + r, r, 0.5],
+            },
+            {"kind": "line", "to": [0.2 + r, 0.3, 0.5]},
+        ],
+        duration=3.0,
+    )
     assert isinstance(path, tj.CartesianRun) and len(path.segments) == 3
     joins = np.cumsum([s.lam for s in path.segments])[:2] / path.total
     for j in joins:
@@ -92,8 +99,11 @@ def test_tangent_joins_are_passed_at_speed() -> None:
         assert np.linalg.norm(before[:3]) > 0.05
         assert np.abs(before - after).max() < 1e-5
     # A corner is not passed at speed: the reference comes to rest there.
-    corner = er.plan_path(start, [{"kind": "line", "to": [0.2, 0.0, 0.5]},
-                                  {"kind": "line", "to": [0.2, 0.2, 0.5]}], duration=2.0)
+    corner = er.plan_path(
+        start,
+        [{"kind": "line", "to": [0.2, 0.0, 0.5]}, {"kind": "line", "to": [0.2, 0.2, 0.5]}],
+        duration=2.0,
+    )
     assert isinstance(corner, tj.Sequenced) and len(corner.parts) == 2
     t_join = corner.parts[0].duration
     np.testing.assert_allclose(corner.sample(t_join).vel, 0.0, atol=1e-12)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 import elbowroom as er
-from elbowroom.camera import Camera
 from elbowroom.geometry.cloud import segments_to_cloud_fallback
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import Obstacle
+from elbowroom.scene.camera import Camera
+from elbowroom.scene.obstacles import Obstacle
 
 
 def test_sparse_camera_cloud_matches_brute_force() -> None:

@@ -16,7 +16,7 @@ import pinocchio as pin
 import pytest
 
 import elbowroom as er
-import elbowroom.proximity as proximity
+import elbowroom.scene.proximity as proximity
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.geometry.batch import (
@@ -26,8 +26,8 @@ from elbowroom.geometry.batch import (
 )
 from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
-from elbowroom.proximity import ArmGeometry, ArmProximity
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
+from elbowroom.scene.proximity import ArmGeometry, ArmProximity
 
 needs_numba = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 TOL = {"rtol": 1e-12, "atol": 1e-12}

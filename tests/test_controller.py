@@ -15,7 +15,7 @@ from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.errors import InputError
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import Obstacle, Waypoints, obstacle_set
+from elbowroom.scene.obstacles import Obstacle, Waypoints, obstacle_set
 from plant import simulate
 
 Q0 = np.radians([10, 40, -20, 70, 15, 30, 0])
@@ -251,6 +251,8 @@ def test_joint_velocity_limits_hold_the_acceleration(seed7: er.Robot) -> None:
     cmd = ctl.step(0.0, Q0, np.full(7, 2.5) * np.sign(lim), ())
     assert cmd.info.saturated
     with_limits = ControlOptions(saturate=False)
-    free = InverseDynamicsController(seed7, line_from(seed7, Q0, [0.05, 0.0, 0.0], 2.0), with_limits)
+    free = InverseDynamicsController(
+        seed7, line_from(seed7, Q0, [0.05, 0.0, 0.0], 2.0), with_limits
+    )
     free.reset(Q0)
     assert not free.step(0.0, Q0, np.zeros(7), ()).info.saturated

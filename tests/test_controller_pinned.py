@@ -32,7 +32,7 @@ from elbowroom.control.kinematic import VelocityController
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
 
 DATA = Path(__file__).parent / "data" / "controller_pinned.npz"
 DT = 1e-3

@@ -14,7 +14,7 @@ from elbowroom.control.kinematic import VelocityController
 from elbowroom.control.registry import CONTROLLERS, make_controller
 from elbowroom.errors import ElbowroomError
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import Obstacle, Waypoints, obstacle_set
+from elbowroom.scene.obstacles import Obstacle, Waypoints, obstacle_set
 from plant import simulate
 from test_controller import beside_elbow, line_from
 

@@ -24,10 +24,10 @@ import pytest
 from elbowroom.control.disturbance import MomentumObserver, Observer
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.errors import ElbowroomError, InputError
-from elbowroom.scenario import load_scenario
-from elbowroom.sim import IdealPlant, run_scenario
+from elbowroom.scenario import load_scenario, run_scenario
+from elbowroom.scenario.build import Setup, build_setup
+from elbowroom.sim import IdealPlant
 from elbowroom.sim.plant import Friction
-from elbowroom.sim.setup import Setup, build_setup
 
 K_O = 50.0  # [1/s]: time constant 20 ms, so that three of them fit in 60 periods
 

@@ -64,8 +64,9 @@ def test_entries_chain_into_one_task_reference(robot: er.Robot) -> None:
     speed = np.linalg.norm(s.vel[:, :3], axis=1).max()
     assert steps.max() <= speed * (t[1] - t[0]) * 1.01
     first = traj.parts[0]
-    np.testing.assert_allclose(first.end[:3, 3], robot.fk(Q0)[:3, 3] + [0.05, -0.04, -0.03],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        first.end[:3, 3], robot.fk(Q0)[:3, 3] + [0.05, -0.04, -0.03], atol=1e-12
+    )
     # The joint entry keeps the robot's velocity limits.
     joint = traj.parts[2].joint
     assert er.check_limits(joint, {"velocity": robot.dq_max, "acceleration": 4.0}).ok
@@ -79,16 +80,24 @@ def test_entry_errors_name_the_entry(robot: er.Robot) -> None:
     with pytest.raises(ElbowroomError, match=r"trajectory\[0\]\.duration"):
         tj.plan_entries([{"kind": "line", "to": [0.1, 0, 0], "duration": -1.0}], robot, Q0)
     with pytest.raises(ElbowroomError, match=r"trajectory\[0\]\.profile"):
-        tj.plan_entries([{"kind": "line", "to": [0.1, 0, 0], "duration": 1.0,
-                          "profile": "quintik"}], robot, Q0)
+        tj.plan_entries(
+            [{"kind": "line", "to": [0.1, 0, 0], "duration": 1.0, "profile": "quintik"}], robot, Q0
+        )
     with pytest.raises(UnreachableError, match=r"trajectory\[1\].*out of reach"):
-        tj.plan_entries([{"kind": "line", "to": [0.01, 0, 0], "relative": True, "duration": 1.0},
-                         {"kind": "line", "to": [1.2, 0.0, 0.4], "duration": 1.0}], robot, Q0)
+        tj.plan_entries(
+            [
+                {"kind": "line", "to": [0.01, 0, 0], "relative": True, "duration": 1.0},
+                {"kind": "line", "to": [1.2, 0.0, 0.4], "duration": 1.0},
+            ],
+            robot,
+            Q0,
+        )
     with pytest.raises(InputError, match=r"trajectory\[0\]\.to.*7 finite"):
         tj.plan_entries([{"kind": "joint", "to": [0, 0], "duration": 1.0}], robot, Q0)
     with pytest.raises(InputError, match=r"trajectory\[0\]\.to.*joint limits"):
-        tj.plan_entries([{"kind": "joint", "to": [3, 0, 0, 0, 0, 0, 0], "duration": 1.0}],
-                        robot, Q0)
+        tj.plan_entries(
+            [{"kind": "joint", "to": [3, 0, 0, 0, 0, 0, 0], "duration": 1.0}], robot, Q0
+        )
     with pytest.raises(InputError, match=r"trajectory\[0\]\.via"):
         tj.plan_entries([{"kind": "arc", "to": [0.4, 0, 0.4], "duration": 1.0}], robot, Q0)
     with pytest.raises(InputError, match="trajectory"):

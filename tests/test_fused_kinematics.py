@@ -17,7 +17,7 @@ from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Box, PointCloud, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 pytestmark = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 

@@ -43,9 +43,7 @@ print(json.dumps(out))
 
 
 def _child() -> dict[str, list[int]]:
-    r = subprocess.run(
-        [sys.executable, "-c", _CHILD], capture_output=True, text=True, timeout=600
-    )
+    r = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     result: dict[str, list[int]] = json.loads(r.stdout.strip().splitlines()[-1])
     return result

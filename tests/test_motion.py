@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from elbowroom.errors import ElbowroomError, InputError
-from elbowroom.motion import Circle, ConstantVelocity, Static, Waypoints
+from elbowroom.scene.motion import Circle, ConstantVelocity, Static, Waypoints
 
 H = 1e-6
 

@@ -9,7 +9,7 @@ import pytest
 
 from elbowroom.errors import ElbowroomError, InputError
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere
-from elbowroom.obstacles import (
+from elbowroom.scene.obstacles import (
     Circle,
     ConstantVelocity,
     Obstacle,

@@ -11,8 +11,9 @@ from elbowroom.errors import InputError
 DT = 1e-3
 
 
-def run(traj: er.Trajectory, events: dict[int, float], ramp: float = 0.3,
-        steps: int = 20000) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def run(
+    traj: er.Trajectory, events: dict[int, float], ramp: float = 0.3, steps: int = 20000
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     ov = er.SpeedOverride(traj, ramp_time=ramp)
     taus, pos, vel, acc = [], [], [], []
     for k in range(steps):
@@ -54,8 +55,9 @@ def test_stopped_and_resumed_line_traces_the_same_path() -> None:
     np.testing.assert_allclose(vel[stopped[0] + 1], 0.0, atol=1e-15)
     p = pos[:, :3, 3]
     nominal = traj.sample(np.linspace(0, traj.duration, 3001)).pos[:, :3, 3]
-    hausdorff = max(point_to_polyline(p, nominal).max(),
-                    point_to_polyline(nominal[::10], p[::5]).max())
+    hausdorff = max(
+        point_to_polyline(p, nominal).max(), point_to_polyline(nominal[::10], p[::5]).max()
+    )
     assert hausdorff <= 1e-9, hausdorff
     # Reference acceleration continuous (no jump beyond jerk * dt) and jerk bounded.
     jerk = np.diff(acc, axis=0) / DT

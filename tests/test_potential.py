@@ -19,8 +19,8 @@ from elbowroom.control.potential import (
 )
 from elbowroom.errors import ElbowroomError, InputError
 from elbowroom.geometry import PointCloud, Sphere
-from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet
-from elbowroom.proximity import arm_geometry
+from elbowroom.scene.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet
+from elbowroom.scene.proximity import arm_geometry
 
 SEED = {"d_safe": 0.05, "d_lim": 0.01, "K": 6.0}
 
@@ -155,7 +155,7 @@ def test_tau_v_matches_explicit_point_jacobians(robot: er.Robot) -> None:
 
 
 def test_tau_v_with_explicit_capsules(robots: dict[str, er.Robot]) -> None:
-    from elbowroom.proximity import ArmGeometry, capsule_on_link
+    from elbowroom.scene.proximity import ArmGeometry, capsule_on_link
 
     robot = robots["seed7"]
     geo = ArmGeometry(robot, [capsule_on_link(robot, "link6", [0, 0, 0], [0, 0.12, 0], 0.04)])

@@ -20,8 +20,8 @@ from elbowroom.control.jointlimits import JointLimitTerm
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.control.ssm import CLEAR, ENTER, rows_of, scan, scan_kernel
 from elbowroom.scenario import load_scenario
+from elbowroom.scenario.run import run_scenario
 from elbowroom.sim.metrics import LIMIT_TOLERANCE
-from elbowroom.sim.run import run_scenario
 from elbowroom.trajectory import TaskFromJoint
 
 _cache: dict[tuple[str, str, tuple[str, ...]], dict[str, Any]] = {}

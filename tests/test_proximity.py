@@ -17,8 +17,8 @@ import pytest
 import elbowroom as er
 from elbowroom.errors import InputError
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere, distance
-from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet, Waypoints
-from elbowroom.proximity import ArmGeometry, ArmProximity, arm_geometry, capsule_on_link
+from elbowroom.scene.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet, Waypoints
+from elbowroom.scene.proximity import ArmGeometry, ArmProximity, arm_geometry, capsule_on_link
 
 
 def scene(rng: np.random.Generator, cloud_points: int = 400) -> list[Obstacle]:

@@ -33,10 +33,10 @@ import pytest
 
 import elbowroom as er
 from elbowroom.errors import InputError
-from elbowroom.proximity import ArmGeometry
 from elbowroom.report.replay import ReplaySource, replay_data, replay_html, write_replay
+from elbowroom.scenario.run import RunResult, run_scenario
+from elbowroom.scene.proximity import ArmGeometry
 from elbowroom.sim.log import SimLog
-from elbowroom.sim.run import RunResult, run_scenario
 
 # ---------------------------------------------------------------- the browser
 FLAGS = (

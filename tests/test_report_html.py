@@ -18,7 +18,7 @@ from elbowroom.report.figures import write_run_figures
 from elbowroom.report.html import report_html, scenario_text, write_report
 from elbowroom.report.replay import write_replay
 from elbowroom.scenario import load_scenario, scenario_path
-from elbowroom.sim.run import RunResult
+from elbowroom.scenario.run import RunResult
 from test_replay import (
     CHROMIUM,
     Browser,

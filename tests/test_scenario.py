@@ -23,7 +23,7 @@ from elbowroom.scenario import (
     parse_scenario,
     scenario_path,
 )
-from elbowroom.sim.setup import build_runs, build_setup
+from elbowroom.scenario.build import build_runs, build_setup
 
 BUILTINS = (
     "seed",

@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from elbowroom.scenario import builtin_scenarios, load_scenario
-from elbowroom.sim import run_scenario
-from elbowroom.sim.run import RunResult
+from elbowroom.scenario import builtin_scenarios, load_scenario, run_scenario
+from elbowroom.scenario.run import RunResult
 
 #: What we aim for (the seed reports < 9 mm moving and < 3 mm at rest).
 DYNAMIC_MAX_M = 1e-3

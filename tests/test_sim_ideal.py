@@ -7,7 +7,7 @@ import pytest
 
 import elbowroom as er
 from elbowroom.geometry import Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
 from elbowroom.sim import IdealPlant, MujocoPlant, Payload
 
 Q0 = np.array([0.2, 0.6, -0.3, -1.3, 0.4, 0.8, 0.1])

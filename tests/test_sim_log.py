@@ -7,7 +7,7 @@ import pytest
 
 import elbowroom as er
 from elbowroom.geometry import Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
 from elbowroom.sim.log import STATUS_CODES, SimLog
 
 

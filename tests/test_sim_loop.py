@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import elbowroom as er
-from elbowroom.camera import Camera
 from elbowroom.control.base import Command
 from elbowroom.control.config import ControlOptions
 from elbowroom.errors import InputError
 from elbowroom.geometry import Capsule, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.camera import Camera
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
 from elbowroom.sim import IdealPlant, LoopOptions, MujocoPlant, simulate
 from elbowroom.sim.loop import _progress
 from test_sim_testcontroller import JointPD

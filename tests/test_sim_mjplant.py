@@ -7,7 +7,7 @@ import pytest
 
 import elbowroom as er
 from elbowroom.geometry import Box, Capsule, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
 from elbowroom.sim import Friction, MujocoPlant, Payload
 
 DT = 1e-3

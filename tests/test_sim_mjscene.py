@@ -8,13 +8,13 @@ import pytest
 
 import elbowroom as er
 from elbowroom.geometry import Box, Capsule, PointCloud, Sphere
-from elbowroom.obstacles import Obstacle
 from elbowroom.robot.mujoco_export import (
     ARM_CONAFFINITY,
     ARM_CONTYPE,
     OBSTACLE_CONAFFINITY,
     OBSTACLE_CONTYPE,
 )
+from elbowroom.scene.obstacles import Obstacle
 from elbowroom.sim.mjscene import add_obstacles, add_payload, obstacle_body_name
 from elbowroom.sim.plant import Payload
 

@@ -22,8 +22,8 @@ import pytest
 import elbowroom as er
 from elbowroom.control.base import Command, Controller, Status, StepInfo
 from elbowroom.control.config import ControlOptions
-from elbowroom.obstacles import ObstacleSet, obstacle_set
-from elbowroom.proximity import arm_geometry
+from elbowroom.scene.obstacles import ObstacleSet, obstacle_set
+from elbowroom.scene.proximity import arm_geometry
 from elbowroom.trajectory.base import Trajectory
 
 
@@ -120,7 +120,7 @@ class JointPD(Controller):
 def make_joint_pd(
     name: str, robot: er.Robot, reference: Trajectory, options: ControlOptions
 ) -> Controller:
-    """A ``controller_factory`` for :func:`elbowroom.sim.run_scenario`."""
+    """A ``controller_factory`` for :func:`elbowroom.scenario.run_scenario`."""
     return JointPD(robot, reference, options)
 
 

@@ -15,7 +15,7 @@ from elbowroom.control.compiled import proximity_repulsion_kernel
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, obstacle_set
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 needs_numba = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 

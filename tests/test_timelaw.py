@@ -8,8 +8,16 @@ import pytest
 import elbowroom.trajectory as tj
 from elbowroom.errors import ElbowroomError, InputError
 
-LAWS = [tj.Cubic(), tj.Quintic(), tj.Trapezoid(), tj.Trapezoid(0.5), tj.Trapezoid(0.1),
-        tj.DoubleS(), tj.DoubleS(0.5, 0.5), tj.DoubleS(0.2, 0.1)]
+LAWS = [
+    tj.Cubic(),
+    tj.Quintic(),
+    tj.Trapezoid(),
+    tj.Trapezoid(0.5),
+    tj.Trapezoid(0.1),
+    tj.DoubleS(),
+    tj.DoubleS(0.5, 0.5),
+    tj.DoubleS(0.2, 0.1),
+]
 IDS = [f"{law.name}-{i}" for i, law in enumerate(LAWS)]
 
 
@@ -42,7 +50,8 @@ def test_derivatives_match_finite_differences(law: tj.TimeLaw) -> None:
     assert np.abs((p_plus - p_minus) / (2 * h) - dp).max() < 1e-7
     assert np.abs((dp_plus - dp_minus) / (2 * h) - ddp).max() < 1e-7
     assert np.abs((ddp_plus - ddp_minus) / (2 * h) - law.jerk(u)).max() < 1e-7 * max(
-        1.0, law.peaks.jerk if np.isfinite(law.peaks.jerk) else 1.0)
+        1.0, law.peaks.jerk if np.isfinite(law.peaks.jerk) else 1.0
+    )
 
 
 @pytest.mark.parametrize("law", LAWS, ids=IDS)
@@ -75,7 +84,9 @@ def test_adams_step_functions() -> None:
         fd = (fn(x + h, 1.0, 2.0, 3.0, 6.0) - fn(x - h, 1.0, 2.0, 3.0, 6.0)) / (2 * h)
         assert np.abs(d1 - fd).max() < 1e-7
         d2 = fn(x, 1.0, 2.0, 3.0, 6.0, order=2)
-        fd2 = (fn(x + h, 1.0, 2.0, 3.0, 6.0, order=1) - fn(x - h, 1.0, 2.0, 3.0, 6.0, order=1)) / (2 * h)
+        fd2 = (fn(x + h, 1.0, 2.0, 3.0, 6.0, order=1) - fn(x - h, 1.0, 2.0, 3.0, 6.0, order=1)) / (
+            2 * h
+        )
         assert np.abs(d2 - fd2).max() < 1e-7
     with pytest.raises(InputError, match="t1"):
         tj.step(0.0, 1.0, 0.0, 1.0, 1.0)
@@ -83,8 +94,9 @@ def test_adams_step_functions() -> None:
 
 def test_time_optimal_profiles_touch_their_limits() -> None:
     law, T = tj.DoubleS.for_limits(1.0, velocity=2.0, acceleration=5.0, jerk=50.0)
-    assert law.peaks.velocity / T == pytest.approx(2.0) or law.peaks.acceleration / T**2 == \
-        pytest.approx(5.0)
+    assert law.peaks.velocity / T == pytest.approx(
+        2.0
+    ) or law.peaks.acceleration / T**2 == pytest.approx(5.0)
     assert law.peaks.velocity / T <= 2.0 + 1e-12
     assert law.peaks.acceleration / T**2 <= 5.0 + 1e-12
     assert law.peaks.jerk / T**3 <= 50.0 + 1e-9

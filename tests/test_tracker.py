@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 
 import elbowroom as er
-from elbowroom.camera import Camera, CameraFrame
 from elbowroom.control.config import SensingOptions
 from elbowroom.errors import InputError
 from elbowroom.geometry import Capsule, PointCloud, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet
 from elbowroom.scenario import load_scenario
-from elbowroom.segment import clusters, measure, self_filter
+from elbowroom.scenario.build import build_setup
+from elbowroom.scene.camera import Camera, CameraFrame
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet
+from elbowroom.scene.segment import clusters, measure, self_filter
+from elbowroom.scene.tracker import ObstacleTracker, TrackerOptions
 from elbowroom.sim.loop import _CameraFeed
-from elbowroom.sim.setup import build_setup
-from elbowroom.tracker import ObstacleTracker, TrackerOptions
 
 #: The ball of (a): radius 0.05 m, 0.2 m/s across the view, 1 m from the camera.
 BALL = Obstacle(Sphere([0.0, -0.2, 0.5], 0.05), ConstantVelocity([0.0, 0.2, 0.0]), name="ball")
@@ -230,7 +230,7 @@ def test_components_match_scipy_on_random_graphs() -> None:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from elbowroom.segment import _components
+    from elbowroom.scene.segment import _components
 
     rng = np.random.default_rng(0)
     for _ in range(200):

@@ -1,6 +1,5 @@
 """elbowroom: dynamic obstacle avoidance and trajectory planning for redundant robot arms."""
 
-from elbowroom.camera import Camera
 from elbowroom.control import (
     Avoidance,
     ControlOptions,
@@ -18,8 +17,6 @@ from elbowroom.errors import (
     UnreachableError,
 )
 from elbowroom.geometry import Box, Capsule, PointCloud, Proximity, Shape, Sphere, distance
-from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, ObstacleSet, Static, Waypoints
-from elbowroom.proximity import ArmGeometry, ObstacleProximity
 from elbowroom.robot import (
     DHJoint,
     IKSolution,
@@ -27,6 +24,16 @@ from elbowroom.robot import (
     Robot,
     load_robot,
 )
+from elbowroom.scene.camera import Camera
+from elbowroom.scene.obstacles import (
+    Circle,
+    ConstantVelocity,
+    Obstacle,
+    ObstacleSet,
+    Static,
+    Waypoints,
+)
+from elbowroom.scene.proximity import ArmGeometry, ObstacleProximity
 from elbowroom.trajectory import (
     JointLimits,
     SpeedOverride,

@@ -151,7 +151,7 @@ def validate(
 ) -> None:
     """Check a scenario file: keys, values, and that every variant can be built and started."""
     from elbowroom.scenario import load_scenario
-    from elbowroom.sim.setup import build_runs
+    from elbowroom.scenario.build import build_runs
 
     sc = load_scenario(scenario, set_ or [], check=False)
     console = Console() if sys.stdout.isatty() else Console(width=140)
@@ -240,8 +240,8 @@ def run(
     from elbowroom.report.html import scenario_text, write_report
     from elbowroom.report.replay import write_replay
     from elbowroom.scenario import load_scenario
+    from elbowroom.scenario.run import new_run_dir, run_scenario
     from elbowroom.sim.plants import PLANTS
-    from elbowroom.sim.run import new_run_dir, run_scenario
 
     if plant is not None and plant not in PLANTS:
         from elbowroom.errors import InputError

@@ -221,7 +221,7 @@ def _peer_section(cfg: Settings, progress: Progress | None) -> dict[str, Any]:
 
 def _simulation_section(cfg: Settings, progress: Progress | None) -> list[dict[str, Any]]:
     from elbowroom.scenario import builtin_scenarios, load_scenario
-    from elbowroom.sim.run import run_scenario
+    from elbowroom.scenario.run import run_scenario
 
     overrides = [] if cfg.sim_duration is None else [f"sim.duration={cfg.sim_duration}"]
     rows: list[dict[str, Any]] = []

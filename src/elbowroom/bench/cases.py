@@ -23,8 +23,8 @@ import pinocchio as pin
 from elbowroom.bench.timing import Times, summarize, time_calls
 from elbowroom.control import ControlOptions, make_controller
 from elbowroom.geometry import PointCloud, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 from elbowroom.robot import Robot, load_robot
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 from elbowroom.trajectory import Trajectory, plan_line
 
 __all__ = [

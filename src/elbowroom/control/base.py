@@ -2,7 +2,7 @@
 
 ``controller.step(t, q, dq, obstacles) -> Command``: ``t`` [s] is the plant
 time (obstacles move with it), ``q``, ``dq`` the measured state, ``obstacles``
-an :class:`~elbowroom.obstacles.ObstacleSet` (or a list of obstacles or
+an :class:`~elbowroom.scene.obstacles.ObstacleSet` (or a list of obstacles or
 shapes, or a camera's point cloud). The command carries the joint torque
 (torque-level controllers) or joint velocity and position commands
 (velocity-level controllers) and a :class:`StepInfo` for the log.

@@ -106,6 +106,7 @@ _accelerate: Any = None
 _spheres_few: Any = None
 _repulse: Any = None
 
+
 def proximity_repulsion_kernel() -> Any:
     """:func:`_proximity_repulsion_kernel`, or None without numba (or switched off)."""
     return _proximity_repulsion_kernel() if numba_enabled() else None

@@ -44,7 +44,7 @@ import pinocchio as pin
 
 from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, jit, numba_enabled
 from elbowroom.geometry.shapes import PointCloud
-from elbowroom.obstacles import ObstacleSet
+from elbowroom.scene.obstacles import ObstacleSet
 
 __all__ = ["FusedStep", "chain_kinematics", "fused_kernel", "kinematics_kernel"]
 

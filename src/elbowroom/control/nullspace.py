@@ -62,7 +62,9 @@ class NullSpace:
 
             self._kernel = nullspace_kernel()
             if compiled and self._kernel is None:
-                raise InputError("compiled", compiled, "needs numba (pip install numba), which is missing here")
+                raise InputError(
+                    "compiled", compiled, "needs numba (pip install numba), which is missing here"
+                )
         if self._kernel is not None:
             self._out = np.zeros(2)
             self._ints = np.array([m, n, m, m, n, self._lwork, 0], dtype=np.intc)

@@ -48,9 +48,9 @@ from elbowroom.control.selfmotion import SelfMotionFilter
 from elbowroom.control.ssm import CLEAR, ResumeCheck, rows_of, scan_kernel
 from elbowroom.errors import InputError
 from elbowroom.geometry.compiled import numba_enabled as compiled_enabled
-from elbowroom.proximity import ArmProximity
 from elbowroom.robot.armangle import arm_angle_from_points
 from elbowroom.robot.model import Robot
+from elbowroom.scene.proximity import ArmProximity
 from elbowroom.trajectory.base import Trajectory
 from elbowroom.trajectory.override import SpeedOverride
 
@@ -92,7 +92,7 @@ class RedundancyController(Controller):
     def __init__(
         self, robot: Robot, reference: Trajectory, options: ControlOptions | None = None
     ) -> None:
-        from elbowroom.proximity import arm_geometry
+        from elbowroom.scene.proximity import arm_geometry
 
         opts = options or ControlOptions()
         if reference.space != "pose":
@@ -189,7 +189,7 @@ class RedundancyController(Controller):
 
     @property
     def last_proximity(self) -> Any:
-        """The last step's obstacle query (an :class:`~elbowroom.proximity.ArmProximity`),
+        """The last step's obstacle query (an :class:`~elbowroom.scene.proximity.ArmProximity`),
         None without obstacles."""
         rows = self._last_rows
         if rows is not None:

@@ -33,8 +33,8 @@ import numpy as np
 from elbowroom.errors import InputError
 
 if TYPE_CHECKING:
-    from elbowroom.proximity import ArmGeometry, ArmProximity, ObstacleProximity
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.proximity import ArmGeometry, ArmProximity, ObstacleProximity
 
 __all__ = [
     "RelativeVelocity",
@@ -192,7 +192,7 @@ def _arrays(
     geo: ArmGeometry, proximity: Any
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(distance, point_arm, normal, joint, velocity_obstacle) arrays from either result form."""
-    from elbowroom.proximity import ArmProximity
+    from elbowroom.scene.proximity import ArmProximity
 
     if isinstance(proximity, ArmProximity):
         return (
@@ -216,7 +216,7 @@ def _arrays(
 
 
 def _geometry(robot: Robot | ArmGeometry) -> ArmGeometry:
-    from elbowroom.proximity import ArmGeometry, arm_geometry
+    from elbowroom.scene.proximity import ArmGeometry, arm_geometry
 
     return robot if isinstance(robot, ArmGeometry) else arm_geometry(robot)
 
@@ -230,7 +230,7 @@ def repulsion(
     """Forces ``F_j = f_v(d_j) n_j`` and the joint torque ``tau_v = sum_j J_p(p_j)^T F_j``.
 
     Args:
-        robot: the robot (or an :class:`~elbowroom.proximity.ArmGeometry` of it).
+        robot: the robot (or an :class:`~elbowroom.scene.proximity.ArmGeometry` of it).
         q: the configuration (n,) the proximity was computed at.
         proximity: from :meth:`Robot.proximity` or :meth:`ArmGeometry.query`.
         law: the :class:`RepulsiveLaw`.

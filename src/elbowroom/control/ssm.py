@@ -82,7 +82,7 @@ def scan(F, joint, Jw, support, dq, ul, prm):
 
 
 def rows_of(prox: Any) -> np.ndarray:
-    """An :class:`~elbowroom.proximity.ArmProximity` as :func:`scan`'s rows (k, 13)."""
+    """An :class:`~elbowroom.scene.proximity.ArmProximity` as :func:`scan`'s rows (k, 13)."""
     F = np.empty((len(prox.distance), 13))
     F[:, 0] = prox.distance
     F[:, 1:4] = prox.point_arm

@@ -44,8 +44,13 @@ def _emergency_spans(ax: Any, t: np.ndarray, flags: np.ndarray, color: str) -> N
         ax.axvspan(t[a], t[min(b, len(t) - 1)], color=color, alpha=0.12, lw=0)
 
 
-def write_run_figures(logs: Mapping[str, SimLog], out_dir: str | Path, title: str = "",
-                      d_safe: float | None = None, d_lim: float | None = None) -> list[Path]:
+def write_run_figures(
+    logs: Mapping[str, SimLog],
+    out_dir: str | Path,
+    title: str = "",
+    d_safe: float | None = None,
+    d_lim: float | None = None,
+) -> list[Path]:
     """Write every figure of a run (one or more variants) into ``out_dir``; the paths."""
     plt = _pyplot()
     out = Path(out_dir)
@@ -53,9 +58,15 @@ def write_run_figures(logs: Mapping[str, SimLog], out_dir: str | Path, title: st
     paths: list[Path] = []
     for name, log in logs.items():
         prefix = f"{name}_joint" if len(logs) > 1 else "joint"
-        paths += plot_joint_motion(np.asarray(log.t), np.asarray(log.q), np.asarray(log.dq),
-                                   np.asarray(log.ddq), out, prefix=prefix,
-                                   title=f"{title} {name}".strip())
+        paths += plot_joint_motion(
+            np.asarray(log.t),
+            np.asarray(log.q),
+            np.asarray(log.dq),
+            np.asarray(log.ddq),
+            out,
+            prefix=prefix,
+            title=f"{title} {name}".strip(),
+        )
 
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.4), dpi=120, sharex=True)
@@ -82,8 +93,11 @@ def write_run_figures(logs: Mapping[str, SimLog], out_dir: str | Path, title: st
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    axes[0].set_title(f"{title} — distance, repulsive force, arm angle" if title
-                      else "distance, repulsive force, arm angle")
+    axes[0].set_title(
+        f"{title} — distance, repulsive force, arm angle"
+        if title
+        else "distance, repulsive force, arm angle"
+    )
     fig.tight_layout()
     path = out / "fig8_distance_force_arm_angle.png"
     fig.savefig(path)
@@ -91,8 +105,7 @@ def write_run_figures(logs: Mapping[str, SimLog], out_dir: str | Path, title: st
     paths.append(path)
 
     fig, ax = plt.subplots(figsize=(8, 3.8), dpi=120)
-    peak = max((float(np.nanmax(log.ee_error)) for log in logs.values() if len(log.t)),
-               default=0.0)
+    peak = max((float(np.nanmax(log.ee_error)) for log in logs.values() if len(log.t)), default=0.0)
     scale, unit = (1e6, "µm") if peak < 1e-4 else (1e3, "mm")
     for i, (name, log) in enumerate(logs.items()):
         c = colors[i % len(colors)]

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 from elbowroom.errors import InputError
 
 if TYPE_CHECKING:
-    from elbowroom.scenario import Scenario
+    from elbowroom.scenario.schema import Scenario
 
 __all__ = ["METRIC_ROWS", "report_html", "scenario_text", "write_report"]
 
@@ -227,7 +227,7 @@ def _source_text(source: str) -> str | None:
         return None
     if source.startswith("builtin:"):
         try:
-            from elbowroom.scenario import scenario_path
+            from elbowroom.scenario.load import scenario_path
 
             return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
         except Exception:  # an unknown built-in: no text
@@ -350,7 +350,7 @@ def write_report(
     """Write ``run_dir/report.html`` (or ``output``) from the files of a saved run; its path.
 
     Args:
-        run_dir: a folder written by ``elbowroom run`` / :func:`~elbowroom.sim.run.run_scenario`
+        run_dir: a folder written by ``elbowroom run`` / :func:`~elbowroom.scenario.run.run_scenario`
             (``metrics.json`` required; ``timeseries.npz``, ``*.png``, ``replay.html``,
             ``scenario.toml`` used when present).
         output: where to write (default ``run_dir/report.html``); the replay and data

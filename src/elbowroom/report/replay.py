@@ -46,10 +46,10 @@ from elbowroom.errors import InputError
 
 if TYPE_CHECKING:
     from elbowroom.control.config import Avoidance
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scenario.run import RunResult, VariantRun
+    from elbowroom.scene.obstacles import Obstacle
     from elbowroom.sim.log import SimLog
-    from elbowroom.sim.run import RunResult, VariantRun
 
 __all__ = [
     "DEFAULT_FPS",
@@ -82,8 +82,8 @@ class ReplaySource(NamedTuple):
     avoidance: Avoidance | None = None
 
 
-#: What :func:`write_replay` takes: a :class:`~elbowroom.sim.run.RunResult`, one
-#: :class:`~elbowroom.sim.run.VariantRun`, a :class:`ReplaySource`, or ``{name: either}``.
+#: What :func:`write_replay` takes: a :class:`~elbowroom.scenario.run.RunResult`, one
+#: :class:`~elbowroom.scenario.run.VariantRun`, a :class:`ReplaySource`, or ``{name: either}``.
 ReplayInput: TypeAlias = (
     "RunResult | VariantRun | ReplaySource | Mapping[str, VariantRun | ReplaySource]"
 )
@@ -95,7 +95,7 @@ def _from_variant(run: VariantRun) -> ReplaySource:
 
 
 def _as_source(name: str, item: object) -> ReplaySource:
-    from elbowroom.sim.run import VariantRun
+    from elbowroom.scenario.run import VariantRun
 
     if isinstance(item, ReplaySource):
         return item
@@ -106,7 +106,7 @@ def _as_source(name: str, item: object) -> ReplaySource:
 
 def replay_sources(result_or_runs: ReplayInput) -> dict[str, ReplaySource]:
     """The runs to replay, by name, from any accepted input (see :func:`write_replay`)."""
-    from elbowroom.sim.run import RunResult, VariantRun
+    from elbowroom.scenario.run import RunResult, VariantRun
 
     item: object = result_or_runs
     if isinstance(item, RunResult):
@@ -193,7 +193,7 @@ def _shape_extent(obstacle: Obstacle) -> np.ndarray:
 
 def _joint_spheres(robot: Robot, q0: np.ndarray, q1: np.ndarray) -> tuple[list[int], list[float]]:
     """Links whose frame origin is a distinct joint location, and a radius for each."""
-    from elbowroom.proximity import arm_geometry
+    from elbowroom.scene.proximity import arm_geometry
 
     geo = arm_geometry(robot)
     P0 = robot.link_poses(q0)[:, :3, 3]
@@ -220,8 +220,8 @@ def _joint_spheres(robot: Robot, q0: np.ndarray, q1: np.ndarray) -> tuple[list[i
 
 
 def _variant_data(name: str, src: ReplaySource, fps: float, max_points: int) -> dict[str, Any]:
-    from elbowroom.obstacles import ObstacleSet
-    from elbowroom.proximity import ArmGeometry
+    from elbowroom.scene.obstacles import ObstacleSet
+    from elbowroom.scene.proximity import ArmGeometry
 
     log, robot = src.log, src.robot
     rows = _rows(log)
@@ -466,8 +466,8 @@ def write_replay(
     """Write the self-contained replay page; returns its path.
 
     Args:
-        result_or_runs: a :class:`~elbowroom.sim.run.RunResult` (every variant), one
-            :class:`~elbowroom.sim.run.VariantRun`, a :class:`ReplaySource`, or a
+        result_or_runs: a :class:`~elbowroom.scenario.run.RunResult` (every variant), one
+            :class:`~elbowroom.scenario.run.VariantRun`, a :class:`ReplaySource`, or a
             mapping ``{name: VariantRun | ReplaySource}``.
         path: the ``.html`` file to write, or a folder (``<folder>/replay.html``).
         fps: frames per second of simulated time kept in the page, in [1, 240]

@@ -83,7 +83,7 @@ def arm_angle_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
         zu = uz
         vx, vy, vz = -zu * ux, -zu * uy, 1.0 - zu * uz
     # u . (v x e) and v . e
-    y = (ux * (vy * ez - vz * ey) + uy * (vz * ex - vx * ez) + uz * (vx * ey - vy * ex))
+    y = ux * (vy * ez - vz * ey) + uy * (vz * ex - vx * ez) + uz * (vx * ey - vy * ex)
     return math.atan2(y, vx * ex + vy * ey + vz * ez)
 
 

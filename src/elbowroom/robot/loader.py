@@ -41,9 +41,12 @@ def robot_from_table(
         name = data.pop("builtin")
         for key in ("joints", "convention", "urdf"):
             if key in data:
-                raise ModelError(f"{prefix}.{key}", data[key],
-                                 "a built-in robot takes no DH table or URDF; remove this key "
-                                 "or the builtin key")
+                raise ModelError(
+                    f"{prefix}.{key}",
+                    data[key],
+                    "a built-in robot takes no DH table or URDF; remove this key "
+                    "or the builtin key",
+                )
         if name not in BUILTINS:
             raise UnknownNameError(f"{prefix}.builtin robot", str(name), BUILTINS)
         try:

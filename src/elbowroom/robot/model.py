@@ -19,8 +19,8 @@ from elbowroom.robot.parts import LinkCapsule, RobotParts
 
 if TYPE_CHECKING:
     from elbowroom.geometry.shapes import Shape
-    from elbowroom.obstacles import Obstacle, ObstacleSet
-    from elbowroom.proximity import ObstacleProximity
+    from elbowroom.scene.obstacles import Obstacle, ObstacleSet
+    from elbowroom.scene.proximity import ObstacleProximity
 
 Task = Literal["pose", "position"]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -286,16 +286,16 @@ class Robot:
     ) -> tuple[ObstacleProximity, ...]:
         """The arm's closest approach to each obstacle at ``q`` and time ``t`` [s] (SPEC §4).
 
-        ``obstacles``: :class:`~elbowroom.obstacles.Obstacle` s or bare shapes
-        (static), or an :class:`~elbowroom.obstacles.ObstacleSet` built once
-        (faster). Returns one :class:`~elbowroom.proximity.ObstacleProximity`
+        ``obstacles``: :class:`~elbowroom.scene.obstacles.Obstacle` s or bare shapes
+        (static), or an :class:`~elbowroom.scene.obstacles.ObstacleSet` built once
+        (faster). Returns one :class:`~elbowroom.scene.proximity.ObstacleProximity`
         per obstacle: signed ``distance`` [m] over all link capsules,
         ``point_arm`` and ``point_obstacle`` (3,) [m], ``normal_obstacle_to_arm``
         (3,), the ``link`` and ``capsule`` index, and the obstacle's velocity.
         An empty point cloud gives ``distance = inf``. See
-        :class:`~elbowroom.proximity.ArmGeometry` for batched arrays and pair tables.
+        :class:`~elbowroom.scene.proximity.ArmGeometry` for batched arrays and pair tables.
         """
-        from elbowroom.proximity import arm_geometry
+        from elbowroom.scene.proximity import arm_geometry
 
         return arm_geometry(self).proximity(q, obstacles, t)
 

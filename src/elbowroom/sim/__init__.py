@@ -1,4 +1,4 @@
-"""Simulation: plants (MuJoCo, ideal), the fixed-rate loop and its log, metrics, scenario runs.
+"""Simulation: plants (MuJoCo, ideal), the fixed-rate loop and its log, metrics, writers.
 
 - :mod:`~elbowroom.sim.plant`: the plant interface, realism options (:class:`Friction`,
   :class:`Payload`); :mod:`~elbowroom.sim.plants`: the plants by name (:data:`PLANTS`),
@@ -6,8 +6,9 @@
 - :mod:`~elbowroom.sim.ideal` / :mod:`~elbowroom.sim.mjplant`: the two plants;
   :mod:`~elbowroom.sim.mjscene`: obstacles as MuJoCo mocap bodies;
 - :mod:`~elbowroom.sim.loop`: :func:`simulate` (noise, delay, camera), :mod:`~elbowroom.sim.log`: :class:`SimLog`;
-- :mod:`~elbowroom.sim.metrics`: :func:`compute_metrics` (SPEC §8), :mod:`~elbowroom.sim.output`: writers;
-- :mod:`~elbowroom.sim.setup`: scenario -> :class:`Setup`; :mod:`~elbowroom.sim.run`: :func:`run_scenario`.
+- :mod:`~elbowroom.sim.metrics`: :func:`compute_metrics` (SPEC §8), :mod:`~elbowroom.sim.output`: writers.
+
+Scenario files and runs are :mod:`elbowroom.scenario`.
 """
 
 from elbowroom.sim.ideal import IdealPlant
@@ -25,8 +26,6 @@ from elbowroom.sim.plant import (
     VelocityCommand,
 )
 from elbowroom.sim.plants import PLANTS, make_plant
-from elbowroom.sim.run import RunResult, VariantRun, new_run_dir, run_scenario
-from elbowroom.sim.setup import Setup, build_setup
 
 __all__ = [
     "PLANTS",
@@ -37,17 +36,11 @@ __all__ = [
     "MujocoPlant",
     "Payload",
     "Plant",
-    "RunResult",
-    "Setup",
     "SimLog",
     "SimulationError",
-    "VariantRun",
     "VelocityCommand",
-    "build_setup",
     "compute_metrics",
     "make_plant",
-    "new_run_dir",
-    "run_scenario",
     "simulate",
     "write_csv",
     "write_metrics",

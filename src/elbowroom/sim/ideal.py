@@ -28,8 +28,8 @@ from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationErr
 from elbowroom.sim.plants import PLANTS
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.obstacles import Obstacle
 
 __all__ = ["INTEGRATORS", "IdealPlant"]
 
@@ -145,8 +145,8 @@ class IdealPlant(Plant):
         if not self.obstacles:
             return ()
         if self._obstacle_set is None:
-            from elbowroom.obstacles import ObstacleSet
-            from elbowroom.proximity import ArmGeometry
+            from elbowroom.scene.obstacles import ObstacleSet
+            from elbowroom.scene.proximity import ArmGeometry
 
             # its own geometry (Pinocchio data): never the controller's cached one
             self._geometry = ArmGeometry(self.robot)

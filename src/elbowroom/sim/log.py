@@ -50,8 +50,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.obstacles import Obstacle
 
 __all__ = ["STATUS_CODES", "SimLog"]
 
@@ -241,8 +241,8 @@ class SimLog:
         cos = np.clip((np.trace(R_rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
         self.ee_rot_error = np.arccos(cos)
         if obstacles:
-            from elbowroom.obstacles import ObstacleSet
-            from elbowroom.proximity import ArmGeometry
+            from elbowroom.scene.obstacles import ObstacleSet
+            from elbowroom.scene.proximity import ArmGeometry
 
             geo = ArmGeometry(robot)
             oset = ObstacleSet(obstacles)

@@ -40,10 +40,10 @@ from elbowroom.sim.log import STATUS_CODES, SimLog
 from elbowroom.sim.plant import Plant, VelocityCommand
 
 if TYPE_CHECKING:
-    from elbowroom.camera import Camera
     from elbowroom.control.base import Controller
-    from elbowroom.obstacles import Obstacle
-    from elbowroom.tracker import TrackerOptions
+    from elbowroom.scene.camera import Camera
+    from elbowroom.scene.obstacles import Obstacle
+    from elbowroom.scene.tracker import TrackerOptions
 
 __all__ = ["LoopOptions", "simulate"]
 
@@ -64,7 +64,7 @@ class LoopOptions:
         camera: the controller sees the obstacles only through this camera.
         self_filter: the arm's capsules hide obstacles from the camera and give no points.
         tracker: with a camera, track the obstacles in its frames
-            (:class:`~elbowroom.tracker.ObstacleTracker`) and give the controller the
+            (:class:`~elbowroom.scene.tracker.ObstacleTracker`) and give the controller the
             tracks, predicted to the control time, instead of the newest raw cloud;
             None: the raw cloud.
         progress: show a progress bar; ``None``: when stderr is a terminal and the
@@ -95,10 +95,10 @@ class LoopOptions:
 class _CameraFeed:
     """Renders each camera frame once, at its capture time, with the arm where it was then.
 
-    The controller gets one :class:`~elbowroom.obstacles.ObstacleSet` per delivered frame
+    The controller gets one :class:`~elbowroom.scene.obstacles.ObstacleSet` per delivered frame
     (built when the frame arrives, reused every period until the next one): the frame's
     cloud as one static obstacle, or, with ``tracker``, the tracks of an
-    :class:`~elbowroom.tracker.ObstacleTracker` fed every delivered frame in order of
+    :class:`~elbowroom.scene.tracker.ObstacleTracker` fed every delivered frame in order of
     capture (a frame overtaken by a newer one is skipped). The set's ``stamp`` and
     ``arrival`` are the frame's (``-inf`` before the first).
     """
@@ -111,9 +111,9 @@ class _CameraFeed:
         self_filter: bool,
         tracker: TrackerOptions | None = None,
     ) -> None:
-        from elbowroom.obstacles import ObstacleSet
-        from elbowroom.proximity import ArmGeometry
-        from elbowroom.tracker import ObstacleTracker
+        from elbowroom.scene.obstacles import ObstacleSet
+        from elbowroom.scene.proximity import ArmGeometry
+        from elbowroom.scene.tracker import ObstacleTracker
 
         self.camera = camera
         self.obstacles = list(obstacles)
@@ -194,7 +194,7 @@ class _CameraFeed:
 def _nothing_seen() -> Obstacle:
     """An empty point cloud: what the controller sees before the camera's first frame."""
     from elbowroom.geometry.shapes import PointCloud
-    from elbowroom.obstacles import Obstacle
+    from elbowroom.scene.obstacles import Obstacle
 
     return Obstacle(PointCloud(np.zeros((0, 3))), name="camera: nothing seen yet")
 
@@ -240,7 +240,7 @@ def simulate(
     ``options.camera``. Returns the finalized :class:`~elbowroom.sim.log.SimLog`;
     if the run stops early its ``error`` is set and its arrays hold the rows done.
     """
-    from elbowroom.obstacles import ObstacleSet
+    from elbowroom.scene.obstacles import ObstacleSet
 
     robot = controller.robot
     q0 = robot.check_q(q0, "q0")

@@ -27,8 +27,8 @@ from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationErr
 from elbowroom.sim.plants import PLANTS
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.obstacles import Obstacle
 
 __all__ = ["INTEGRATORS", "MujocoPlant"]
 

@@ -33,7 +33,7 @@ from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
 from elbowroom.robot.mujoco_export import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
+    from elbowroom.scene.obstacles import Obstacle
     from elbowroom.sim.plant import Payload
 
 __all__ = ["ObstacleBody", "add_obstacles", "add_payload", "obstacle_body_name"]

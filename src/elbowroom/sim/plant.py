@@ -49,8 +49,8 @@ import pinocchio as pin
 from elbowroom.errors import ElbowroomError, InputError
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.obstacles import Obstacle
 
 __all__ = [
     "Contact",
@@ -205,7 +205,7 @@ class Plant(ABC):
             raise InputError("sim.servo_hz", servo_hz, "must be > 0 [Hz]")
         if not (math.isfinite(servo_damping) and servo_damping > 0):
             raise InputError("sim.servo_damping", servo_damping, "must be > 0")
-        from elbowroom.obstacles import as_obstacles
+        from elbowroom.scene.obstacles import as_obstacles
 
         self.robot = robot
         self.n = robot.n

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
+    from elbowroom.scene.obstacles import Obstacle
     from elbowroom.sim.plant import Plant
 
 __all__ = ["PLANTS", "PlantKind", "make_plant"]

@@ -2,7 +2,7 @@
 
 A camera's cloud is late: it shows the obstacles where they were at its
 capture ``stamp``. :class:`ObstacleTracker` turns each delivered frame into
-balls (:mod:`elbowroom.segment`: self-filter, Euclidean clusters, sphere fit
+balls (:mod:`elbowroom.scene.segment`: self-filter, Euclidean clusters, sphere fit
 or pushed centroid, conservative radius) and follows each ball with a
 constant-velocity Kalman filter, so that the controller can ask where an
 obstacle is *now* (``p + v (t - stamp)``) and how uncertain that is.
@@ -48,8 +48,8 @@ from scipy.optimize import linear_sum_assignment
 
 from elbowroom.errors import InputError
 from elbowroom.geometry.shapes import PointCloud, Sphere
-from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet
-from elbowroom.segment import Measurement, clusters, measure, self_filter
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet
+from elbowroom.scene.segment import Measurement, clusters, measure, self_filter
 
 __all__ = ["ObstacleTracker", "TrackEstimate", "TrackerOptions"]
 

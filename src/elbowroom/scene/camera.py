@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike
 from elbowroom.errors import InputError
 from elbowroom.geometry.raycast import ray_shape
 from elbowroom.geometry.shapes import PointCloud, Shape, rotation_matrix, vec3
-from elbowroom.obstacles import Obstacle, as_obstacles
+from elbowroom.scene.obstacles import Obstacle, as_obstacles
 
 __all__ = ["Camera", "CameraFrame"]
 

@@ -35,10 +35,11 @@ from elbowroom.sim.loop import LoopOptions
 from elbowroom.sim.plant import Friction, Payload
 
 if TYPE_CHECKING:
-    from elbowroom.camera import Camera
-    from elbowroom.obstacles import Obstacle
     from elbowroom.robot.model import Robot
-    from elbowroom.scenario import ObstacleSpec, Scenario
+    from elbowroom.scenario.schema import Scenario
+    from elbowroom.scenario.sections import ObstacleSpec
+    from elbowroom.scene.camera import Camera
+    from elbowroom.scene.obstacles import Obstacle
     from elbowroom.trajectory.base import Trajectory
 
 __all__ = ["DURATION_MARGIN", "Setup", "build_runs", "build_setup"]
@@ -147,8 +148,8 @@ def _initial(scenario: Scenario, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 def _obstacle(spec: ObstacleSpec, i: int, base_dir: Path | None) -> Obstacle:
     from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
-    from elbowroom.obstacles import Circle, ConstantVelocity, Obstacle, Static, Waypoints
     from elbowroom.robot.description import TransformSpec
+    from elbowroom.scene.obstacles import Circle, ConstantVelocity, Obstacle, Static, Waypoints
 
     field = f"obstacles[{i}]"
     try:
@@ -207,7 +208,7 @@ def _camera(scenario: Scenario) -> Camera | None:
     s = scenario.sensor
     if s is None:
         return None
-    from elbowroom.camera import Camera
+    from elbowroom.scene.camera import Camera
 
     opts = s.model_dump(
         exclude={

@@ -1,6 +1,6 @@
 """From a depth frame's points to ball-shaped measurements: self-filter, clusters, sphere fits.
 
-The three steps of :class:`~elbowroom.tracker.ObstacleTracker` that look at
+The three steps of :class:`~elbowroom.scene.tracker.ObstacleTracker` that look at
 one frame alone (all lengths in metres, world frame):
 
 1. :func:`self_filter` drops the points within ``r_i + margin`` of any of the

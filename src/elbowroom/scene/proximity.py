@@ -45,8 +45,8 @@ from elbowroom.geometry.cloud import DEFAULT_SPACING, capsules_to_cloud_min
 from elbowroom.geometry.compiled import SPHERE_ROW
 from elbowroom.geometry.distance import core_normal
 from elbowroom.geometry.shapes import PointCloud, Shape
-from elbowroom.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 from elbowroom.robot.parts import LinkCapsule
+from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 
 if TYPE_CHECKING:
     from elbowroom.robot.model import Robot
@@ -222,7 +222,9 @@ class ArmGeometry:
 
             self._kernel = sphere_kernel()
             if compiled and self._kernel is None:
-                raise InputError("compiled", compiled, "needs numba (pip install numba), which is missing here")
+                raise InputError(
+                    "compiled", compiled, "needs numba (pip install numba), which is missing here"
+                )
         self._joint_of_link = np.array(
             [robot.model.frames[f].parentJoint for f in robot._link_frames], dtype=np.intp
         )
@@ -364,7 +366,7 @@ class ArmGeometry:
     ) -> ArmProximity:
         """Each obstacle's closest approach to the arm at ``q`` and time ``t`` [s].
 
-        Pass an :class:`~elbowroom.obstacles.ObstacleSet` built once for the
+        Pass an :class:`~elbowroom.scene.obstacles.ObstacleSet` built once for the
         fastest path; a list of obstacles or shapes is grouped on every call.
 
         Args:

@@ -9,8 +9,8 @@ import pytest
 
 from elbowroom.errors import InputError
 from elbowroom.scenario import apply_overrides, parse_scenario
+from elbowroom.scenario.build import DURATION_MARGIN, build_setup
 from elbowroom.sim import IdealPlant, MujocoPlant
-from elbowroom.sim.setup import DURATION_MARGIN, build_setup
 
 BASE: dict[str, Any] = {
     "name": "t",

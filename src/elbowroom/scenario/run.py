@@ -24,17 +24,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from elbowroom.errors import ElbowroomError
+from elbowroom.scenario.build import Setup, build_runs
 from elbowroom.sim.log import SimLog
 from elbowroom.sim.loop import simulate
 from elbowroom.sim.metrics import compute_metrics
 from elbowroom.sim.output import write_csv, write_metrics, write_npz
-from elbowroom.sim.setup import Setup, build_runs
 
 if TYPE_CHECKING:
     from elbowroom.control.base import Controller
     from elbowroom.control.config import ControlOptions
     from elbowroom.robot.model import Robot
-    from elbowroom.scenario import Scenario
+    from elbowroom.scenario.schema import Scenario
     from elbowroom.trajectory.base import Trajectory
 
 __all__ = [
@@ -155,7 +155,8 @@ def run_scenario(
     """
     from dataclasses import replace
 
-    from elbowroom.scenario import Scenario, load_scenario
+    from elbowroom.scenario.load import load_scenario
+    from elbowroom.scenario.schema import Scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(str(scenario), list(overrides), check=False)

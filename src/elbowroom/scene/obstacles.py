@@ -3,7 +3,7 @@
 An :class:`Obstacle` is a :mod:`shape <elbowroom.geometry.shapes>` whose
 reference point (:attr:`~elbowroom.geometry.Sphere.position`: centre, segment
 midpoint or centroid) follows a motion; the shape translates rigidly and keeps
-its orientation. The motions (:mod:`elbowroom.motion`, re-exported here) give
+its orientation. The motions (:mod:`elbowroom.scene.motion`, re-exported here) give
 position [m], velocity [m/s] and acceleration [m/s^2] of that point at time
 ``t`` [s]: :class:`Static`, :class:`ConstantVelocity`, :class:`Waypoints`
 (cubic spline, at rest at both ends), :class:`Circle` (periodic).
@@ -12,7 +12,7 @@ Motions that leave a point unspecified (``Static()``, ``ConstantVelocity(v)``)
 start from the shape's own position.
 
 :class:`ObstacleSet` groups many obstacles by shape for the batched arm
-queries in :mod:`elbowroom.proximity`; build it once and reuse it.
+queries in :mod:`elbowroom.scene.proximity`; build it once and reuse it.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 
 from elbowroom.errors import InputError
 from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Shape, Sphere
-from elbowroom.motion import Circle, ConstantVelocity, Motion, Static, Waypoints
+from elbowroom.scene.motion import Circle, ConstantVelocity, Motion, Static, Waypoints
 
 __all__ = [
     "Circle",
@@ -57,7 +57,7 @@ class Obstacle:
         uncertainty: how far [m] the true surface may lie beyond ``shape``
             (a margin to take off the measured distance); 0 for an obstacle
             known exactly, a tracked obstacle's position uncertainty
-            (:mod:`elbowroom.tracker`) otherwise.
+            (:mod:`elbowroom.scene.tracker`) otherwise.
     """
 
     shape: Shape

@@ -15,8 +15,7 @@ import elbowroom as er
 from elbowroom.control.base import Command, Controller
 from elbowroom.control.config import ControlOptions
 from elbowroom.errors import ElbowroomError
-from elbowroom.scenario import builtin_scenarios, load_scenario
-from elbowroom.sim import new_run_dir, run_scenario
+from elbowroom.scenario import builtin_scenarios, load_scenario, new_run_dir, run_scenario
 from elbowroom.trajectory.base import Trajectory
 from test_sim_testcontroller import JointPD, make_joint_pd
 

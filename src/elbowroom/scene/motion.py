@@ -9,7 +9,7 @@
   ``w = 2 pi / period``, ``(u, v, axis)`` right-handed.
 
 Units: [s], [m], [m/s], [m/s^2]. Every motion is a frozen dataclass validated
-at construction; :class:`~elbowroom.obstacles.Obstacle` binds one to a shape.
+at construction; :class:`~elbowroom.scene.obstacles.Obstacle` binds one to a shape.
 """
 
 from __future__ import annotations

@@ -1,0 +1,87 @@
+"""Scenario value types: the coercing number, vector and name fields every section uses.
+
+Numbers must be TOML numbers (no strings, no booleans) and finite; vectors are
+exactly three numbers. A section is a frozen pydantic model that forbids
+unknown keys; a model-level check names its key with :func:`issue`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
+
+
+def number(v: Any) -> float:
+    """A finite TOML number as a float (booleans and strings refused)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError("expected a number")
+    if not math.isfinite(v):
+        raise ValueError("must be a finite number")
+    return float(v)
+
+
+def _integer(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ValueError("expected an integer")
+    return v
+
+
+def _vec3(v: Any) -> tuple[float, float, float]:
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise ValueError("expected 3 numbers [x, y, z]")
+    x, y, z = (number(c) for c in v)
+    return (x, y, z)
+
+
+def _positive_vec3(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    if min(v) <= 0:
+        raise ValueError("every component must be > 0")
+    return v
+
+
+def _scalar_or_list(v: Any) -> float | tuple[float, ...]:
+    if isinstance(v, (list, tuple)):
+        if not v:
+            raise ValueError("expected a number or a non-empty list of numbers")
+        return tuple(number(x) for x in v)
+    return number(v)
+
+
+def _nonneg_scalar_or_list(v: Any) -> float | tuple[float, ...]:
+    out = _scalar_or_list(v)
+    if min(out if isinstance(out, tuple) else (out,)) < 0:
+        raise ValueError("must be >= 0")
+    return out
+
+
+def _matrix(v: Any) -> float | tuple[Any, ...]:
+    if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple)):
+        return tuple(tuple(number(x) for x in row) for row in v)
+    return _scalar_or_list(v)
+
+
+Number = Annotated[float, BeforeValidator(number)]
+Positive = Annotated[float, BeforeValidator(number), Field(gt=0)]
+NonNegative = Annotated[float, BeforeValidator(number), Field(ge=0)]
+Integer = Annotated[int, BeforeValidator(_integer)]
+Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_vec3)]
+PositiveVec3 = Annotated[
+    tuple[float, float, float], BeforeValidator(_vec3), AfterValidator(_positive_vec3)
+]
+Gains = Annotated[Any, BeforeValidator(_nonneg_scalar_or_list)]
+PerJoint = Annotated[Any, BeforeValidator(_nonneg_scalar_or_list)]
+Matrix = Annotated[Any, BeforeValidator(_matrix)]
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=64)]
+
+
+def issue(key: str, message: str) -> ValueError:
+    """A model-level error that belongs to ``key`` (a dotted path below the model)."""
+    return ValueError(f"[[{key}]] {message}")
+
+
+class Section(BaseModel):
+    """A scenario table: frozen, unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)

@@ -1,0 +1,361 @@
+"""The scenario schema: every TOML table as a validated, frozen section, and :class:`Scenario`.
+
+A scenario says which robot, where it starts, what the end effector does,
+which obstacles move how, what the controller is told and how the plant is
+simulated (``docs/scenarios.md`` documents every key). The scene's tables
+(obstacles, camera) are in :mod:`elbowroom.scenario.sections`, the value
+types in :mod:`elbowroom.scenario.fields`. A rule that a runtime option
+record also states (``d_lim < d_safe`` in :class:`~elbowroom.control.config.Avoidance`)
+is checked by that record alone; :func:`parse_scenario` forwards its error
+with the key path.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from pydantic import BeforeValidator, Field, PrivateAttr, ValidationError, model_validator
+
+from elbowroom.control.config import (
+    Avoidance,
+    ControlOptions,
+    Emergency,
+    JointLimitOptions,
+    TaskGains,
+)
+from elbowroom.errors import InputError, UnknownNameError
+from elbowroom.robot.description import TransformSpec
+from elbowroom.scenario.fields import (
+    Gains,
+    Integer,
+    Matrix,
+    Name,
+    NonNegative,
+    Number,
+    PerJoint,
+    Positive,
+    PositiveVec3,
+    Section,
+    Vec3,
+    issue,
+    number,
+)
+from elbowroom.scenario.keys import apply_overrides, touches_variants, validation_error
+from elbowroom.scenario.sections import CameraSection, ObstacleSpec
+from elbowroom.sim.plants import PLANTS
+from elbowroom.trajectory.entries import TrajectoryEntry
+
+__all__ = ["DEFAULT_CONTROLLER", "Scenario", "parse_scenario"]
+
+_AV, _EM, _CO = Avoidance(), Emergency(), ControlOptions()
+
+#: Controller used when ``[control] controller`` is not given.
+DEFAULT_CONTROLLER = "inverse_dynamics"
+
+
+class TaskSection(Section):
+    """``[task]``: ``space`` = ``"pose"`` or ``"position"`` (default: the robot's)."""
+
+    space: Literal["pose", "position"] | None = None
+
+
+class InitialSection(Section):
+    """``[initial]``: ``q`` (joint values), or ``pose`` ``{xyz, rpy}`` (+ ``arm_angle``); ``dq``."""
+
+    q: list[Number] | None = None
+    pose: TransformSpec | None = None
+    arm_angle: Number | None = None
+    dq: list[Number] | None = None
+    angles: Literal["rad", "deg"] = "rad"
+
+    @model_validator(mode="after")
+    def _one_of(self) -> InitialSection:
+        if self.q is not None and self.pose is not None:
+            raise issue("q", "give the initial joint values q or an end-effector pose, not both")
+        if self.q is None and self.pose is None:
+            raise issue("q", "give the initial joint values q, or an end-effector pose")
+        if self.arm_angle is not None and self.pose is None:
+            raise issue("arm_angle", "only with an initial pose")
+        return self
+
+
+class AvoidanceSection(Section):
+    """``[avoidance]``: repulsion ``K`` or ``f_max``, ``d_safe``, ``d_lim``; self-motion ``M_N``, ``D_N``, ``K_N``, ``k_v``."""
+
+    enabled: bool = _AV.enabled
+    K: Positive | None = None
+    f_max: Positive | None = None
+    d_safe: Positive = _AV.d_safe
+    d_lim: Positive = _AV.d_lim
+    M_N: Matrix = _AV.M_N
+    D_N: Matrix = _AV.D_N
+    K_N: Matrix = _AV.K_N
+    k_v: Positive = _AV.k_v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> AvoidanceSection:
+        if self.K is not None and self.f_max is not None:
+            raise issue("f_max", "give K or f_max, never both (the other follows from continuity)")
+        if self.d_lim >= self.d_safe:
+            raise issue("d_lim", f"must be < d_safe = {self.d_safe} [m]")
+        return self
+
+
+class EmergencySection(Section):
+    """``[emergency]``: the emergency state (SPEC §6)."""
+
+    enabled: bool = _EM.enabled
+    stop_time: Positive = _EM.stop_time
+    gain_scale: Annotated[float, BeforeValidator(number), Field(ge=0, le=1)] = _EM.gain_scale
+    hysteresis: NonNegative = _EM.hysteresis
+    hold_time: NonNegative = _EM.hold_time
+    joint_space_repulsion: bool = _EM.joint_space_repulsion
+    ssm: bool = _EM.ssm
+    margin: NonNegative = _EM.margin
+    resume_horizon: NonNegative = _EM.resume_horizon
+    closing_tolerance: NonNegative = _EM.closing_tolerance
+    rejoin_time: NonNegative = _EM.rejoin_time
+
+
+_JL = JointLimitOptions()
+
+
+class JointLimitsSection(Section):
+    """``[joint_limits]``: the joint-limit potential (``margin`` [rad], ``K`` [N m rad]) and
+    the guard's deceleration ``a_max`` [rad/s^2] (a number or one per joint; default from
+    the torque limits) (SPEC §9)."""
+
+    enabled: bool = _JL.enabled
+    margin: Positive = _JL.margin
+    K: NonNegative = _JL.K
+    a_max: PerJoint | None = None
+
+
+class GainsSection(Section):
+    """``[control.gains]``: ``kp`` [1/s^2], ``kd`` [1/s]: a number or one per task row."""
+
+    kp: Gains = TaskGains().kp
+    kd: Gains = TaskGains().kd
+
+
+class ObserverSection(Section):
+    """``[control.observer]``: the momentum disturbance observer of the torque-level
+    controllers: ``enabled``, ``bandwidth`` ``K_O`` [1/s] (at most ``1 / period``),
+    ``max_fraction`` of ``tau_max`` bounding each joint's estimate, in (0, 1]."""
+
+    enabled: bool = _CO.observer.enabled
+    bandwidth: Positive = _CO.observer.bandwidth
+    max_fraction: Annotated[float, BeforeValidator(number), Field(gt=0, le=1)] = (
+        _CO.observer.max_fraction
+    )
+
+
+class ControlSection(Section):
+    """``[control]``: controller name, period [s], gains, disturbance observer and numerical options."""
+
+    controller: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = DEFAULT_CONTROLLER
+    period: Positive = _CO.period
+    gains: GainsSection = GainsSection()
+    observer: ObserverSection = ObserverSection()
+    damping_threshold: Positive = _CO.damping_threshold
+    damping_max: NonNegative = _CO.damping_max
+    saturate: bool = _CO.saturate
+    hold_damping: NonNegative = _CO.hold_damping
+
+
+class FrictionSection(Section):
+    """``[sim.friction]``: extra viscous [N m s/rad] and Coulomb [N m] friction, plant only."""
+
+    viscous: PerJoint = 0.0
+    coulomb: PerJoint = 0.0
+
+
+class PayloadSection(Section):
+    """``[sim.payload]``: extra mass [kg] at ``com`` [m] (end-effector frame), plant only."""
+
+    mass: Positive
+    com: Vec3 = (0.0, 0.0, 0.0)
+    inertia: PositiveVec3 | None = None
+
+
+class NoiseSection(Section):
+    """``[sim.noise]``: measurement noise standard deviations ``q`` [rad], ``dq`` [rad/s]."""
+
+    q: NonNegative = 0.0
+    dq: NonNegative = 0.0
+
+
+# Plant names and integrators from the plants' own table (sim/plants.py).
+_PLANT_INTEGRATORS = {name: kind.integrators for name, kind in PLANTS.items()}
+if TYPE_CHECKING:  # built from the table at run time; plain strings to the type checker
+    _PlantName = str
+    _Integrator = str
+else:
+    _PlantName = Literal[tuple(PLANTS)]
+    _Integrator = Literal[tuple(dict.fromkeys(i for k in PLANTS.values() for i in k.integrators))]
+
+
+class SimSection(Section):
+    """``[sim]``: duration, plant, integrator, substeps or timestep, realism options, seed."""
+
+    duration: Positive | None = None
+    plant: _PlantName = "mujoco"
+    integrator: _Integrator | None = None
+    substeps: Annotated[Integer, Field(ge=1, le=1000)] | None = None
+    timestep: Positive | None = None
+    seed: Annotated[Integer, Field(ge=0)] = 0
+    delay: Annotated[Integer, Field(ge=0, le=1000)] = 0
+    servo_hz: Positive = 20.0
+    servo_damping: Positive = 1.0
+    friction: FrictionSection | None = None
+    payload: PayloadSection | None = None
+    noise: NoiseSection | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SimSection:
+        if self.integrator is not None and self.integrator not in _PLANT_INTEGRATORS[self.plant]:
+            known = ", ".join(_PLANT_INTEGRATORS[self.plant])
+            raise issue("integrator", f"the {self.plant} plant integrates with one of {known}")
+        if self.substeps is not None and self.timestep is not None:
+            raise issue("timestep", "give substeps or timestep, not both")
+        return self
+
+    @property
+    def integrator_name(self) -> str:
+        """The integrator, or the plant's default (``implicitfast`` for MuJoCo, ``RK4`` ideal)."""
+        return self.integrator or _PLANT_INTEGRATORS[self.plant][0]
+
+
+class VariantSection(Section):
+    """``[[variants]]``: a ``name`` and dotted-key overrides ``set = {"avoidance.M_N" = 0.2}``."""
+
+    name: Name
+    description: str = ""
+    set: dict[str, Any] = Field(default_factory=dict)
+
+
+class Scenario(Section):
+    """A validated scenario (the TOML file's tables as fields; see ``docs/scenarios.md``)."""
+
+    name: str = ""
+    description: str = ""
+    robot: dict[str, Any]
+    task: TaskSection = TaskSection()
+    initial: InitialSection
+    trajectory: Annotated[list[TrajectoryEntry], Field(min_length=1)]
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    sensor: CameraSection | None = None
+    avoidance: AvoidanceSection = AvoidanceSection()
+    emergency: EmergencySection = EmergencySection()
+    joint_limits: JointLimitsSection = JointLimitsSection()
+    control: ControlSection = ControlSection()
+    sim: SimSection = SimSection()
+    variants: list[VariantSection] = Field(default_factory=list)
+
+    _raw: dict[str, Any] = PrivateAttr(default_factory=dict)
+    _base_dir: Path | None = PrivateAttr(default=None)
+    _source: str = PrivateAttr(default="")
+    _variant: str | None = PrivateAttr(default=None)
+    _overrides: tuple[str, ...] = PrivateAttr(default=())
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        if not self.robot:
+            raise issue("robot", "expected builtin = NAME, urdf = PATH or a DH table")
+        if self.sim.timestep is not None:
+            ratio = self.control.period / self.sim.timestep
+            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                raise issue(
+                    "sim.timestep",
+                    f"must divide the control period {self.control.period} s into whole substeps",
+                )
+        names = [v.name for v in self.variants]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise issue(f"variants[{i}].name", f"variant {name!r} is defined twice")
+        return self
+
+    # ---------------------------------------------------------------- access
+    @property
+    def base_dir(self) -> Path | None:
+        """Folder relative paths in the file (URDF, point-cloud files) are resolved from."""
+        return self._base_dir
+
+    @property
+    def source(self) -> str:
+        """Where the scenario came from (a path or ``builtin:NAME``)."""
+        return self._source
+
+    @property
+    def variant_name(self) -> str | None:
+        """The variant this scenario is (after :meth:`variant`), else None."""
+        return self._variant
+
+    @property
+    def raw(self) -> dict[str, Any]:
+        """A copy of the raw table (after overrides) this scenario was validated from."""
+        return copy.deepcopy(self._raw)
+
+    @property
+    def variant_names(self) -> tuple[str, ...]:
+        """Names of the ``[[variants]]``, in file order."""
+        return tuple(v.name for v in self.variants)
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control period (from ``sim.substeps`` or ``sim.timestep``; default 1)."""
+        if self.sim.substeps is not None:
+            return int(self.sim.substeps)
+        if self.sim.timestep is not None:
+            return max(1, round(self.control.period / self.sim.timestep))
+        return 1
+
+    def variant(self, name: str) -> Scenario:
+        """This scenario with variant ``name``'s overrides applied (validated; no variants left)."""
+        for i, v in enumerate(self.variants):
+            if v.name == name:
+                raw = self.raw
+                raw.pop("variants", None)
+                items = list(v.set.items())
+                for key, _ in items:
+                    if key.split(".")[0].split("[")[0] in ("variants", "name"):
+                        raise InputError(
+                            f"variants[{i}].set", key, "a variant cannot change this key"
+                        )
+                try:
+                    late = [o for o in self._overrides if not touches_variants(o)]
+                    raw = apply_overrides(apply_overrides(raw, items), late)
+                    out = parse_scenario(raw, base_dir=self._base_dir, source=self._source)
+                except InputError as exc:
+                    raise InputError(
+                        f"variant {name!r}: {exc.field}", exc.value, exc.expected
+                    ) from None
+                out._variant = name
+                return out
+        raise UnknownNameError("variant", name, self.variant_names)
+
+    def runs(self) -> list[tuple[str, Scenario]]:
+        """``(name, scenario)`` to simulate: every variant, or the scenario itself (named after it)."""
+        if not self.variants:
+            return [(self.name or "run", self)]
+        return [(v.name, self.variant(v.name)) for v in self.variants]
+
+
+# ------------------------------------------------------------- error messages
+
+
+def parse_scenario(
+    raw: Mapping[str, Any], *, base_dir: Path | None = None, source: str = ""
+) -> Scenario:
+    """Validate a raw table (a parsed TOML document) into a :class:`Scenario` (schema only)."""
+    try:
+        scenario = Scenario.model_validate(dict(raw))
+    except ValidationError as exc:
+        raise validation_error(exc, Scenario) from None
+    scenario._raw = copy.deepcopy(dict(raw))
+    scenario._base_dir = base_dir
+    scenario._source = source
+    return scenario

@@ -1,0 +1,191 @@
+"""Scenario tables for the scene: obstacle shapes and motions, the camera and its tracker.
+
+Each obstacle entry is a shape (``sphere``, ``capsule``, ``box``, ``point_cloud``)
+with a motion (``static``, ``constant_velocity``, ``waypoints``, ``circle``);
+``[sensor]`` is the depth camera. The objects they describe are built by
+:mod:`elbowroom.scenario.build`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BeforeValidator, Field, model_validator
+
+from elbowroom.scenario.fields import (
+    Integer,
+    NonNegative,
+    Number,
+    Positive,
+    PositiveVec3,
+    Section,
+    Vec3,
+    issue,
+    number,
+)
+from elbowroom.scene.tracker import TrackerOptions
+
+
+class StaticMotion(Section):
+    """Not moving (at ``position``, default the shape's own)."""
+
+    kind: Literal["static"]
+    position: Vec3 | None = None
+
+
+class ConstantVelocityMotion(Section):
+    """``p(t) = start + velocity (t - t0)``."""
+
+    kind: Literal["constant_velocity"]
+    velocity: Vec3
+    start: Vec3 | None = None
+    t0: Number = 0.0
+
+
+class WaypointsMotion(Section):
+    """A clamped cubic spline through ``positions`` at ``times``."""
+
+    kind: Literal["waypoints"]
+    times: Annotated[list[Number], Field(min_length=2)]
+    positions: list[Vec3]
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WaypointsMotion:
+        if len(self.positions) != len(self.times):
+            raise issue("positions", f"expected {len(self.times)} positions, one per time")
+        for i in range(1, len(self.times)):
+            if self.times[i] <= self.times[i - 1]:
+                raise issue(f"times[{i}]", "times must be strictly increasing")
+        return self
+
+
+class CircleMotion(Section):
+    """``p(t) = center + radius (cos(w t + phase) u + sin(w t + phase) v)``, ``w = 2 pi / period``."""
+
+    kind: Literal["circle"]
+    center: Vec3
+    radius: NonNegative
+    period: Positive
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    phase: Number = 0.0
+
+
+Motion = Annotated[
+    Union[StaticMotion, ConstantVelocityMotion, WaypointsMotion, CircleMotion],  # noqa: UP007
+    Field(discriminator="kind"),
+]
+
+
+class _ObstacleBase(Section):
+    name: str = ""
+    motion: Motion | None = None
+
+
+class SphereObstacle(_ObstacleBase):
+    """A sphere: ``center`` [m], ``radius`` [m]."""
+
+    shape: Literal["sphere"]
+    center: Vec3
+    radius: Positive
+
+
+class CapsuleObstacle(_ObstacleBase):
+    """A capsule: segment ``a`` -> ``b`` [m], ``radius`` [m]."""
+
+    shape: Literal["capsule"]
+    a: Vec3
+    b: Vec3
+    radius: Positive
+
+
+class BoxObstacle(_ObstacleBase):
+    """An oriented box: ``center``, ``half_extents`` [m], ``rpy`` [rad] (``Rz Ry Rx``)."""
+
+    shape: Literal["box"]
+    center: Vec3
+    half_extents: PositiveVec3
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+
+
+class PointCloudObstacle(_ObstacleBase):
+    """Points [m]: inline ``points`` or a ``file`` (``.npy``, or text with 3 columns)."""
+
+    shape: Literal["point_cloud"]
+    points: list[Vec3] | None = None
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self) -> PointCloudObstacle:
+        if (self.points is None) == (self.file is None):
+            raise issue("points", "give points or a file, not both")
+        return self
+
+
+ObstacleSpec = Annotated[
+    Union[SphereObstacle, CapsuleObstacle, BoxObstacle, PointCloudObstacle],  # noqa: UP007
+    Field(discriminator="shape"),
+]
+
+
+_TR = TrackerOptions()
+
+
+class TrackerSection(Section):
+    """``[sensor.tracker]``: the options of :class:`elbowroom.scene.tracker.ObstacleTracker`
+    (see :class:`elbowroom.scene.tracker.TrackerOptions`; lengths [m], times [s])."""
+
+    self_margin: NonNegative = _TR.self_margin
+    cluster_tolerance: Positive = _TR.cluster_tolerance
+    min_points: Annotated[Integer, Field(ge=1)] = _TR.min_points
+    fit_min_points: Annotated[Integer, Field(ge=1)] = _TR.fit_min_points
+    max_radius: Positive = _TR.max_radius
+    accel_std: NonNegative = _TR.accel_std
+    measurement_std: Positive | None = _TR.measurement_std
+    min_measurement_std: Positive = _TR.min_measurement_std
+    initial_velocity_std: Positive = _TR.initial_velocity_std
+    gate: Positive = _TR.gate
+    gate_distance: NonNegative = _TR.gate_distance
+    timeout: Positive = _TR.timeout
+    k_sigma: Positive = _TR.k_sigma
+
+    def options(self) -> TrackerOptions:
+        """The section as :class:`~elbowroom.scene.tracker.TrackerOptions`."""
+        return TrackerOptions(**self.model_dump())
+
+
+class CameraSection(Section):
+    """``[sensor]``: a depth camera looking from ``eye`` at ``target`` (see :class:`elbowroom.scene.camera.Camera`);
+    ``track``: give the controller tracked balls (``[sensor.tracker]``) instead of the raw cloud;
+    ``max_age`` / ``stop_age`` [s]: sensing age that degrades / sensor silence that stops the controller;
+    ``degraded_speed``: the reference's speed factor while degraded."""
+
+    kind: Literal["camera"] = "camera"
+    eye: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 0.0, 1.0)
+    width: Annotated[Integer, Field(ge=1, le=4096)] = 160
+    height: Annotated[Integer, Field(ge=1, le=4096)] = 120
+    fov_deg: Annotated[float, BeforeValidator(number), Field(gt=0, lt=180)] = 60.0
+    rate_hz: Positive = 30.0
+    latency: NonNegative = 0.0
+    latency_jitter: NonNegative = 0.0
+    dropout: Annotated[float, BeforeValidator(number), Field(ge=0, lt=1)] = 0.0
+    noise_std: NonNegative = 0.0
+    min_range: NonNegative = 0.05
+    max_range: Positive = 5.0
+    seed: Annotated[Integer, Field(ge=0)] | None = None
+    self_filter: bool = True
+    track: bool = True
+    max_age: Positive = 0.2
+    stop_age: Positive = 0.5
+    degraded_speed: Annotated[float, BeforeValidator(number), Field(gt=0, le=1)] = 0.3
+    tracker: TrackerSection = TrackerSection()
+
+    @model_validator(mode="after")
+    def _ages(self) -> CameraSection:
+        if self.stop_age < self.max_age:
+            raise issue(
+                "stop_age",
+                f"must be >= max_age = {self.max_age} [s] (degrade first, then stop)",
+            )
+        return self
