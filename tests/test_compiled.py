@@ -24,8 +24,9 @@ from elbowroom.geometry.batch import (
     capsules_vs_spheres_few,
     inverse_lengths2,
 )
-from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Sphere
+from elbowroom.jit import compiled_kernels
+from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
 from elbowroom.scene.proximity import ArmGeometry, ArmProximity
 

@@ -30,8 +30,9 @@ from elbowroom.control.baselines import GradientProjection, NoAvoidance, Velocit
 from elbowroom.control.config import Avoidance, ControlOptions, Emergency
 from elbowroom.control.kinematic import VelocityController
 from elbowroom.control.osc import InverseDynamicsController
-from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
+from elbowroom.jit import compiled_kernels
+from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
 
 DATA = Path(__file__).parent / "data" / "controller_pinned.npz"

@@ -15,8 +15,9 @@ from elbowroom.control.config import ControlOptions, Emergency
 from elbowroom.control.fused import _helpers, _kinematics_kernel, chain_kinematics
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.osc import InverseDynamicsController
-from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Box, PointCloud, Sphere
+from elbowroom.jit import compiled_kernels
+from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 pytestmark = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")

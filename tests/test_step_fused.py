@@ -13,8 +13,9 @@ import elbowroom as er
 from elbowroom.control.base import Command, Status, StepInfo, step_info, torque_command
 from elbowroom.control.compiled import proximity_repulsion_kernel
 from elbowroom.control.osc import InverseDynamicsController
-from elbowroom.geometry.compiled import _numba_imports, compiled_kernels
 from elbowroom.geometry.shapes import Sphere
+from elbowroom.jit import compiled_kernels
+from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
 
 needs_numba = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")

@@ -65,7 +65,7 @@ import numpy as np
 import pinocchio as pin
 
 from elbowroom.errors import InputError
-from elbowroom.geometry.compiled import jit, numba_enabled
+from elbowroom.jit import jit, numba_enabled
 
 if TYPE_CHECKING:
     from elbowroom.robot.model import Robot

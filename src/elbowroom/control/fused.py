@@ -42,8 +42,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, jit, numba_enabled
+from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS
 from elbowroom.geometry.shapes import PointCloud
+from elbowroom.jit import jit, numba_enabled
 from elbowroom.scene.obstacles import ObstacleSet
 
 __all__ = ["FusedStep", "chain_kinematics", "fused_kernel", "kinematics_kernel"]

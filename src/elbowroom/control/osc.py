@@ -47,7 +47,7 @@ from elbowroom.control.potential import RepulsiveLaw
 from elbowroom.control.selfmotion import SelfMotionFilter
 from elbowroom.control.ssm import CLEAR, ResumeCheck, rows_of, scan_kernel
 from elbowroom.errors import InputError
-from elbowroom.geometry.compiled import numba_enabled as compiled_enabled
+from elbowroom.jit import numba_enabled as compiled_enabled
 from elbowroom.robot.armangle import arm_angle_from_points
 from elbowroom.robot.model import Robot
 from elbowroom.scene.proximity import ArmProximity

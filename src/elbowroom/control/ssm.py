@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from elbowroom.geometry.compiled import jit, numba_enabled
+from elbowroom.jit import jit, numba_enabled
 
 __all__ = ["CLEAR", "ENTER", "ResumeCheck", "scan", "scan_kernel"]
 

@@ -23,13 +23,13 @@ both give the same numbers to rounding (``tests/test_compiled.py``,
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import os
-from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
+
+from elbowroom.jit import compiled_kernels, jit, numba_enabled
+from elbowroom.jit import numba_imports as _numba_imports  # noqa: F401 (geometry/batch.py)
 
 __all__ = [
     "batch_sphere_kernel",
@@ -43,46 +43,6 @@ __all__ = [
 #: home (3), home centre (3), reported velocity (3). A static sphere has its centre
 #: as start and zeros elsewhere but the reported velocity.
 SPHERE_ROW = 16
-
-
-_switch = {"on": os.environ.get("ELBOWROOM_COMPILED", "1") != "0"}
-
-
-def numba_enabled() -> bool:
-    """True when numba imports and the kernels are switched on (``ELBOWROOM_COMPILED``
-    not ``0``; :func:`compiled_kernels`). Read when a controller or geometry is built,
-    and by :func:`~elbowroom.geometry.batch.capsules_vs_spheres` at every call."""
-    return _switch["on"] and _numba_imports()
-
-
-@functools.cache
-def _numba_imports() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@contextlib.contextmanager
-def compiled_kernels(on: bool) -> Iterator[None]:
-    """Switch the compiled kernels on or off for what is built inside the block, and
-    for the :func:`~elbowroom.geometry.batch.capsules_vs_spheres` calls made in it
-    (tests and benchmarks run both paths this way)."""
-    before = _switch["on"]
-    _switch["on"] = on
-    try:
-        yield
-    finally:
-        _switch["on"] = before
-
-
-def jit(signature: str, cache: bool = True) -> Callable[[Callable[..., Any]], Any]:
-    """``numba.njit`` with an explicit signature: compiled when defined (cached on disk
-    unless ``cache=False``), so the first control period does not wait for a compiler."""
-    import numba
-
-    return numba.njit(signature, cache=cache, nogil=True, error_model="numpy")
 
 
 def sphere_kernel() -> Any:
