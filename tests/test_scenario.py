@@ -328,3 +328,35 @@ def test_parse_scenario_from_a_table() -> None:
     setup = build_setup(scenario)
     assert setup.obstacles == () and setup.camera is None
     assert setup.controller == "inverse_dynamics"
+
+
+def test_errors_of_a_variant_keep_their_class(tmp_path: Path) -> None:
+    """A misspelled built-in robot in a scenario with variants: the variant's name heads
+    the message of the same error class (relabelling rebuilds no error by hand)."""
+    from elbowroom.errors import UnknownNameError, relabel
+
+    text = scenario_path("seed").read_text().replace('builtin = "seed7"', 'builtin = "pandaa"')
+    f = tmp_path / "typo.toml"
+    f.write_text(text)
+    with pytest.raises(UnknownNameError, match=r"^variant 'A': unknown .*robot 'pandaa'") as info:
+        load_scenario(f)
+    assert "seed7" in info.value.known
+    err = relabel(InputError("camera.eye", [1], "expected 3 numbers"), "sensor", replace="camera")
+    assert (type(err), err.field, str(err)) == (
+        InputError,
+        "sensor.eye",
+        "sensor.eye: expected 3 numbers, got [1]",
+    )
+
+
+def test_sections_are_checked_by_their_runtime_records() -> None:
+    """One validator per rule: the section forwards the record's error with its key path."""
+    cases = {
+        "avoidance.d_lim=0.07": "avoidance.d_lim: must be < d_safe = 0.05 [m], got 0.07",
+        "emergency.gain_scale=1.5": "emergency.gain_scale: must be <= 1",
+        "sensor.stop_age=0.1": "sensor.stop_age: must be >= max_age",
+    }
+    for override, message in cases.items():
+        with pytest.raises(InputError) as info:
+            load_scenario("camera_latency", [override], check=False)
+        assert str(info.value).startswith(message), (override, str(info.value))

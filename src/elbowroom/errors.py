@@ -10,7 +10,7 @@ command line) can print one clear line::
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, TypeVar
 
 
 class ElbowroomError(Exception):
@@ -65,6 +65,38 @@ class MissingExtraError(ElbowroomError):
         super().__init__(
             f"{package} is not installed; install it with: pip install 'elbowroom[{extra}]'"
         )
+
+
+E = TypeVar("E", bound=ElbowroomError)
+
+
+def relabel(exc: E, prefix: str, *, replace: str = "", sep: str = ".") -> E:
+    """``exc`` moved under the key path ``prefix``: the same class, value and fix.
+
+    A :class:`FieldError`'s field becomes ``prefix + sep + field``; with ``replace``,
+    a field that is or starts with that key (``camera``, ``camera.eye``, ``camera[0]``)
+    has it replaced by ``prefix`` instead (``sensor.eye``). Any other error keeps its
+    class and attributes, its message headed by ``prefix: ``. Every place that names a
+    sub-table's errors by the caller's path (a variant, the ``[robot]`` table, a
+    trajectory entry) goes through here, so no error class is rebuilt by hand::
+
+        relabel(exc, "variant 'A'", sep=": ")     # variant 'A': avoidance.D_N: ...
+        relabel(exc, "sensor", replace="camera")  # sensor.eye: ...
+    """
+    out = type(exc).__new__(type(exc))  # no __init__: subclasses' signatures differ
+    out.__dict__.update(vars(exc))
+    out.args = exc.args
+    if isinstance(exc, FieldError) and isinstance(out, FieldError):
+        field = exc.field
+        if replace and (field == replace or field.startswith((replace + ".", replace + "["))):
+            field = prefix + field[len(replace) :]
+        elif not replace:
+            field = f"{prefix}{sep}{field}" if field else prefix
+        out.field = field
+        out.args = (f"{field}: {exc.expected}, got {_short(exc.value)}",)
+    elif not replace:
+        out.args = (f"{prefix}: {exc}",)
+    return out
 
 
 def _short(value: Any, limit: int = 120) -> str:

@@ -114,7 +114,13 @@ class Avoidance:
     enabled: bool = True
 
     def __post_init__(self) -> None:
-        if (self.K is None) == (self.f_max is None):
+        if self.K is not None and self.f_max is not None:
+            raise InputError(
+                "avoidance.f_max",
+                self.f_max,
+                "give K or f_max, never both (the other follows from continuity)",
+            )
+        if self.K is None and self.f_max is None:
             raise InputError("avoidance.K", self.K, "give exactly one of K and f_max")
         if self.K is not None:
             _positive(self.K, "avoidance.K")
@@ -246,6 +252,12 @@ class SensingOptions:
     def __post_init__(self) -> None:
         _positive(self.max_age, "sensor.max_age")
         _positive(self.stop_age, "sensor.stop_age")
+        if self.stop_age < self.max_age:
+            raise InputError(
+                "sensor.stop_age",
+                self.stop_age,
+                f"must be >= max_age = {self.max_age} [s] (degrade first, then stop)",
+            )
         v = _positive(self.degraded_speed, "sensor.degraded_speed")
         if v > 1:
             raise InputError("sensor.degraded_speed", self.degraded_speed, "must be in (0, 1]")

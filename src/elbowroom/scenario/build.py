@@ -22,15 +22,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from elbowroom.control.config import (
-    Avoidance,
     ControlOptions,
-    Emergency,
-    JointLimitOptions,
     SensingOptions,
-    TaskGains,
 )
-from elbowroom.control.disturbance import Observer
-from elbowroom.errors import ElbowroomError, InputError, ModelError, UnreachableError
+from elbowroom.errors import ElbowroomError, InputError, ModelError, UnreachableError, relabel
 from elbowroom.sim.loop import LoopOptions
 from elbowroom.sim.plant import Friction, Payload
 
@@ -90,13 +85,6 @@ class Setup:
         if name != self.plant and self.scenario.sim.integrator is None:
             options.pop("integrator", None)
         return make_plant(name, self.robot, self.obstacles, **options)
-
-
-def _reprefix(exc: InputError, old: str, new: str) -> InputError:
-    field = exc.field
-    if field == old or field.startswith(old + ".") or field.startswith(old + "["):
-        field = new + field[len(old) :]
-    return type(exc)(field, exc.value, exc.expected)
 
 
 def _robot(scenario: Scenario) -> Robot:
@@ -220,7 +208,7 @@ def _camera(scenario: Scenario) -> Camera | None:
     try:
         return Camera.look_at(s.eye, s.target, s.up, seed=seed, **opts)
     except InputError as exc:
-        raise _reprefix(exc, "camera", "sensor") from None
+        raise relabel(exc, "sensor", replace="camera") from None
 
 
 def _sensing(scenario: Scenario) -> dict[str, Any]:
@@ -232,13 +220,9 @@ def _sensing(scenario: Scenario) -> dict[str, Any]:
 
 
 def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
-    a, e, c = scenario.avoidance, scenario.emergency, scenario.control
-    K = a.K if (a.K is not None or a.f_max is not None) else Avoidance().K
+    a, c = scenario.avoidance, scenario.control
     try:
-        avoidance = Avoidance(
-            K=K, f_max=a.f_max, d_safe=a.d_safe, d_lim=a.d_lim, M_N=a.M_N, D_N=a.D_N,
-            K_N=a.K_N, k_v=a.k_v, enabled=a.enabled,
-        )  # fmt: skip
+        avoidance = a.options()
         m = 6 if (scenario.task.space or robot.task) == "pose" else 3
         r = robot.n - m
         if r < 1:
@@ -248,9 +232,9 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
                 f"{robot.name} has {robot.n} joints: no redundancy for a {m}-dimensional task",
             )
         avoidance.matrices(r)
-        gains = TaskGains(kp=c.gains.kp, kd=c.gains.kd)
+        gains = c.gains.options()
         gains.matrices(m)
-        observer = Observer(**c.observer.model_dump())
+        observer = c.observer.options()
         if observer.enabled:
             from elbowroom.control.registry import _factories
 
@@ -269,9 +253,9 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
             task=scenario.task.space,
             gains=gains,
             avoidance=avoidance,
-            emergency=Emergency(**e.model_dump()),
-            joint_limits=_joint_limits(scenario),
-            sensing=_sensing_ages(scenario),
+            emergency=scenario.emergency.options(),
+            joint_limits=scenario.joint_limits.options(),
+            sensing=scenario.sensor.sensing() if scenario.sensor is not None else SensingOptions(),
             damping_threshold=c.damping_threshold,
             damping_max=c.damping_max,
             saturate=c.saturate,
@@ -279,23 +263,7 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
             observer=observer,
         )
     except InputError as exc:
-        raise _reprefix(exc, "gains", "control.gains") from None
-
-
-def _sensing_ages(scenario: Scenario) -> SensingOptions:
-    """``[sensor] max_age, stop_age, degraded_speed`` for the controller (defaults without one)."""
-    s = scenario.sensor
-    if s is None:
-        return SensingOptions()
-    return SensingOptions(max_age=s.max_age, stop_age=s.stop_age, degraded_speed=s.degraded_speed)
-
-
-def _joint_limits(scenario: Scenario) -> JointLimitOptions:
-    j = scenario.joint_limits
-    a_max = j.a_max
-    if a_max is not None and not isinstance(a_max, (int, float)):
-        a_max = tuple(float(v) for v in a_max)
-    return JointLimitOptions(enabled=j.enabled, margin=j.margin, K=j.K, a_max=a_max)
+        raise relabel(exc, "control.gains", replace="gains") from None
 
 
 def _check_clearance(robot: Robot, q0: np.ndarray, obstacles: tuple[Obstacle, ...]) -> None:
@@ -376,12 +344,8 @@ def build_runs(scenario: Scenario) -> list[tuple[str, Setup]]:
     for name, run in scenario.runs():
         try:
             out.append((name, build_setup(run)))
-        except (InputError, ModelError) as exc:
-            if not scenario.variants:
-                raise
-            raise type(exc)(f"variant {name!r}: {exc.field}", exc.value, exc.expected) from None
         except ElbowroomError as exc:
             if not scenario.variants:
                 raise
-            raise type(exc)(f"variant {name!r}: {exc}") from None
+            raise relabel(exc, f"variant {name!r}", sep=": ") from None
     return out

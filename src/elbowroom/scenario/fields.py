@@ -8,9 +8,14 @@ unknown keys; a model-level check names its key with :func:`issue`.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any
+from collections.abc import Callable
+from typing import Annotated, Any, TypeVar
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
+
+from elbowroom.errors import FieldError
+
+T = TypeVar("T")
 
 
 def number(v: Any) -> float:
@@ -79,6 +84,20 @@ Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=64)]
 def issue(key: str, message: str) -> ValueError:
     """A model-level error that belongs to ``key`` (a dotted path below the model)."""
     return ValueError(f"[[{key}]] {message}")
+
+
+def forward(build: Callable[[], T], section: str) -> T:
+    """``build()`` (a section's runtime record), its error raised as this section's issue.
+
+    The runtime records (:class:`~elbowroom.control.config.Avoidance`, ...) are the one
+    validator of each rule; a section checks itself by building its record, and the
+    record's field (``avoidance.d_lim``) is named below the section (``d_lim``) so that
+    the message carries the key path the file uses.
+    """
+    try:
+        return build()
+    except FieldError as exc:
+        raise issue(exc.field.removeprefix(section + "."), exc.expected) from None
 
 
 class Section(BaseModel):

@@ -26,7 +26,8 @@ from elbowroom.control.config import (
     JointLimitOptions,
     TaskGains,
 )
-from elbowroom.errors import InputError, UnknownNameError
+from elbowroom.control.disturbance import Observer
+from elbowroom.errors import InputError, UnknownNameError, relabel
 from elbowroom.robot.description import TransformSpec
 from elbowroom.scenario.fields import (
     Gains,
@@ -40,6 +41,7 @@ from elbowroom.scenario.fields import (
     PositiveVec3,
     Section,
     Vec3,
+    forward,
     issue,
     number,
 )
@@ -97,11 +99,15 @@ class AvoidanceSection(Section):
 
     @model_validator(mode="after")
     def _consistent(self) -> AvoidanceSection:
-        if self.K is not None and self.f_max is not None:
-            raise issue("f_max", "give K or f_max, never both (the other follows from continuity)")
-        if self.d_lim >= self.d_safe:
-            raise issue("d_lim", f"must be < d_safe = {self.d_safe} [m]")
+        forward(self.options, "avoidance")
         return self
+
+    def options(self) -> Avoidance:
+        """The section as :class:`~elbowroom.control.config.Avoidance` (default ``K``
+        unless ``K`` or ``f_max`` is given)."""
+        K = self.K if (self.K is not None or self.f_max is not None) else _AV.K
+        fields = self.model_dump(exclude={"K"})
+        return Avoidance(K=K, **fields)
 
 
 class EmergencySection(Section):
@@ -119,6 +125,15 @@ class EmergencySection(Section):
     closing_tolerance: NonNegative = _EM.closing_tolerance
     rejoin_time: NonNegative = _EM.rejoin_time
 
+    @model_validator(mode="after")
+    def _consistent(self) -> EmergencySection:
+        forward(self.options, "emergency")
+        return self
+
+    def options(self) -> Emergency:
+        """The section as :class:`~elbowroom.control.config.Emergency`."""
+        return Emergency(**self.model_dump())
+
 
 _JL = JointLimitOptions()
 
@@ -133,12 +148,29 @@ class JointLimitsSection(Section):
     K: NonNegative = _JL.K
     a_max: PerJoint | None = None
 
+    @model_validator(mode="after")
+    def _consistent(self) -> JointLimitsSection:
+        forward(self.options, "joint_limits")
+        return self
+
+    def options(self) -> JointLimitOptions:
+        """The section as :class:`~elbowroom.control.config.JointLimitOptions`."""
+        a_max = self.a_max
+        if a_max is not None and not isinstance(a_max, (int, float)):
+            a_max = tuple(float(v) for v in a_max)
+        return JointLimitOptions(enabled=self.enabled, margin=self.margin, K=self.K, a_max=a_max)
+
 
 class GainsSection(Section):
     """``[control.gains]``: ``kp`` [1/s^2], ``kd`` [1/s]: a number or one per task row."""
 
     kp: Gains = TaskGains().kp
     kd: Gains = TaskGains().kd
+
+    def options(self) -> TaskGains:
+        """The section as :class:`~elbowroom.control.config.TaskGains` (its size is
+        checked against the task when the scenario is built)."""
+        return TaskGains(kp=self.kp, kd=self.kd)
 
 
 class ObserverSection(Section):
@@ -151,6 +183,15 @@ class ObserverSection(Section):
     max_fraction: Annotated[float, BeforeValidator(number), Field(gt=0, le=1)] = (
         _CO.observer.max_fraction
     )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ObserverSection:
+        forward(self.options, "control.observer")
+        return self
+
+    def options(self) -> Observer:
+        """The section as :class:`~elbowroom.control.disturbance.Observer`."""
+        return Observer(**self.model_dump())
 
 
 class ControlSection(Section):
@@ -330,9 +371,7 @@ class Scenario(Section):
                     raw = apply_overrides(apply_overrides(raw, items), late)
                     out = parse_scenario(raw, base_dir=self._base_dir, source=self._source)
                 except InputError as exc:
-                    raise InputError(
-                        f"variant {name!r}: {exc.field}", exc.value, exc.expected
-                    ) from None
+                    raise relabel(exc, f"variant {name!r}", sep=": ") from None
                 out._variant = name
                 return out
         raise UnknownNameError("variant", name, self.variant_names)

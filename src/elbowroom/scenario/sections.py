@@ -12,6 +12,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BeforeValidator, Field, model_validator
 
+from elbowroom.control.config import SensingOptions
 from elbowroom.scenario.fields import (
     Integer,
     NonNegative,
@@ -20,6 +21,7 @@ from elbowroom.scenario.fields import (
     PositiveVec3,
     Section,
     Vec3,
+    forward,
     issue,
     number,
 )
@@ -183,9 +185,11 @@ class CameraSection(Section):
 
     @model_validator(mode="after")
     def _ages(self) -> CameraSection:
-        if self.stop_age < self.max_age:
-            raise issue(
-                "stop_age",
-                f"must be >= max_age = {self.max_age} [s] (degrade first, then stop)",
-            )
+        forward(self.sensing, "sensor")
         return self
+
+    def sensing(self) -> SensingOptions:
+        """What the controller is told about sensing ages (:class:`~elbowroom.control.config.SensingOptions`)."""
+        return SensingOptions(
+            max_age=self.max_age, stop_age=self.stop_age, degraded_speed=self.degraded_speed
+        )

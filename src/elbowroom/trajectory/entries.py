@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from elbowroom.errors import ElbowroomError, InputError, UnreachableError
+from elbowroom.errors import ElbowroomError, InputError, UnreachableError, relabel
 from elbowroom.robot.description import TransformSpec, _model_error
 from elbowroom.trajectory.base import Sequenced, Trajectory
 from elbowroom.trajectory.cartesian import TaskFromJoint, check_reachable, plan_path
@@ -187,14 +187,9 @@ def plan_entries(
         except (InputError, UnreachableError) as exc:
             if str(exc).startswith(field):
                 raise
-            raise type(exc)(*_prefixed(exc, field)) from None
+            raise relabel(exc, field, sep="." if isinstance(exc, InputError) else ": ") from None
     traj = parts[0] if len(parts) == 1 else Sequenced(parts, tol=1e-7)
     if not math.isfinite(traj.duration):
         raise ElbowroomError(f"{prefix}: duration is not finite")
     return traj, q
 
-
-def _prefixed(exc: ElbowroomError, field: str) -> tuple[Any, ...]:
-    if isinstance(exc, InputError):
-        return (f"{field}.{exc.field}", exc.value, exc.expected)
-    return (f"{field}: {exc}",)
