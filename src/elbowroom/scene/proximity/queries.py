@@ -1,22 +1,17 @@
-"""The arm against its obstacles: distances, closest points and normals (SPEC §4).
+"""The proximity queries: an arm's capsules against obstacles, per obstacle or per pair.
 
-The arm is covered by capsules fixed to its links
-(:attr:`Robot.capsules <elbowroom.Robot.capsules>`, or any list of
-:class:`~elbowroom.LinkCapsule` given explicitly). For obstacle ``j`` at time
-``t``:
+For obstacle ``j`` at time ``t``: ``d_j = min_c dist(capsule_c(q), obstacle_j(t))``
+[m] with its witness points and the normal from the obstacle toward the arm
+(:class:`~elbowroom.scene.proximity.results.ArmProximity`), or every (capsule,
+obstacle) pair (:class:`~elbowroom.scene.proximity.results.PairTable`). One query is
+one forward-kinematics pass (or none: :meth:`ProximityQueries.query_placements` reads
+the caller's joint placements) and a few batched kernels per shape group of the
+:class:`~elbowroom.scene.obstacles.ObstacleSet`. A few spheres take a plain-float or
+compiled path (:data:`FEW_PAIRS`) with the batched kernel's numbers.
 
-- ``d_j = min_c dist(capsule_c(q), obstacle_j(t))`` [m], signed (negative
-  when they overlap);
-- ``p_j`` the closest point on the arm's surface, ``n_j`` the unit normal from
-  the obstacle toward the arm (so ``d d_j / d p_j = n_j``), with the capsule
-  ``c`` and link that carry it.
-
-:class:`ArmGeometry` holds the capsules as arrays and its own Pinocchio data,
-so one query is one forward-kinematics pass and a few batched numpy kernels
-per shape group (spheres, capsules, boxes; point clouds by k-d tree). It also
-maps forces at arm points to joint torques, ``tau = sum_j J_p(p_j)^T F_j``,
-and gives the velocity of arm points, both from one Jacobian pass, for points
-given with the Pinocchio joint of the body that carries them.
+:class:`ProximityQueries` is the base of
+:class:`~elbowroom.scene.proximity.arm.ArmGeometry`, which owns the capsule arrays
+these methods read.
 """
 
 from __future__ import annotations
@@ -25,7 +20,7 @@ import functools
 import math
 import weakref
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -39,183 +34,61 @@ from elbowroom.geometry.batch import (
     capsules_vs_spheres,
     capsules_vs_spheres_few,
     capsules_vs_spheres_table,
-    inverse_lengths2,
 )
-from elbowroom.geometry.cloud import DEFAULT_SPACING, capsules_to_cloud_min
+from elbowroom.geometry.cloud import capsules_to_cloud_min
 from elbowroom.geometry.compiled import SPHERE_ROW
 from elbowroom.geometry.distance import core_normal
 from elbowroom.geometry.shapes import PointCloud, Shape
-from elbowroom.robot.parts import LinkCapsule
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
+from elbowroom.scene.proximity.results import ArmProximity, ObstacleProximity, PairTable
 
-if TYPE_CHECKING:
-    from elbowroom.robot.model import Robot
-
-__all__ = [
-    "ArmGeometry",
-    "ArmProximity",
-    "ObstacleProximity",
-    "PairTable",
-    "arm_geometry",
-    "capsule_on_link",
-]
+__all__ = ["FEW_PAIRS", "Obstacles", "ProximityQueries"]
 
 Obstacles = ObstacleSet | Sequence[Obstacle | Shape]
 
 
-class ObstacleProximity(NamedTuple):
-    """The arm's closest approach to one obstacle.
+class ProximityQueries:
+    """The obstacle queries of :class:`~elbowroom.scene.proximity.arm.ArmGeometry`.
 
-    Attributes:
-        obstacle: index of the obstacle in the query's list.
-        distance: signed distance ``d_j`` [m] (``+inf`` for an empty point cloud).
-        point_arm: closest point ``p_j`` on the arm's surface (3,) [m], world.
-        point_obstacle: closest point on the obstacle's surface (3,) [m], world.
-        normal_obstacle_to_arm: unit normal ``n_j`` (3,) from the obstacle toward the arm.
-        link: index into ``Robot.link_names`` of the link carrying ``p_j`` (-1 if none).
-        capsule: index of the arm capsule carrying ``p_j`` (-1 if none).
-        velocity_obstacle: the obstacle's velocity (3,) [m/s] at the query time.
+    A base class: the geometry sets the capsule arrays declared here and calls
+    :meth:`_init_queries` from its constructor.
     """
 
-    obstacle: int
-    distance: float
-    point_arm: np.ndarray
-    point_obstacle: np.ndarray
-    normal_obstacle_to_arm: np.ndarray
-    link: int
-    capsule: int
-    velocity_obstacle: np.ndarray
+    model: pin.Model
+    data: pin.Data
+    n: int
+    k: int
+    radius: np.ndarray
+    cloud_spacing: float
+    _ends: np.ndarray
+    _inv_len2: np.ndarray
+    _H: np.ndarray
+    _link_ext: np.ndarray
+    _joint_ext: np.ndarray
+    _joint_list: list[int]
+    _ids: list[tuple[int, int, int]]
+    _ids_array: np.ndarray
+    _inv_len2_list: list[float]
+    _radius_list: list[float]
+    _support: np.ndarray
 
-    @property
-    def normal(self) -> np.ndarray:
-        """Alias of :attr:`normal_obstacle_to_arm`."""
-        return self.normal_obstacle_to_arm
+    if TYPE_CHECKING:
 
+        def check_q(self, q: Any) -> np.ndarray: ...
 
-class ArmProximity(NamedTuple):
-    """Every obstacle's closest approach at once, one row per obstacle (m obstacles).
+        def _ends_world(
+            self, q: np.ndarray, data: pin.Data | None = None
+        ) -> tuple[np.ndarray, np.ndarray]: ...
 
-    ``distance`` (m,) [m], ``point_arm``, ``point_obstacle``, ``normal`` (obstacle
-    toward arm) and ``velocity_obstacle`` (m, 3), ``link``, ``capsule`` and
-    ``joint`` (the Pinocchio joint carrying the capsule) (m,) ints (-1 for an
-    empty cloud), ``t`` the query time [s]. Indexing gives an :class:`ObstacleProximity`.
-    """
+        def _ends_placed(self, oMi: Any) -> np.ndarray: ...
 
-    t: float
-    distance: np.ndarray
-    point_arm: np.ndarray
-    point_obstacle: np.ndarray
-    normal: np.ndarray
-    link: np.ndarray
-    capsule: np.ndarray
-    joint: np.ndarray
-    velocity_obstacle: np.ndarray
-
-    def obstacle(self, j: int) -> ObstacleProximity:
-        """The result for obstacle ``j``."""
-        return ObstacleProximity(
-            j,
-            float(self.distance[j]),
-            self.point_arm[j],
-            self.point_obstacle[j],
-            self.normal[j],
-            int(self.link[j]),
-            int(self.capsule[j]),
-            self.velocity_obstacle[j],
-        )
-
-    def per_obstacle(self) -> tuple[ObstacleProximity, ...]:
-        """One :class:`ObstacleProximity` per obstacle, in query order."""
-        return tuple(self.obstacle(j) for j in range(len(self.distance)))
-
-    @property
-    def min_distance(self) -> float:
-        """Least distance over the obstacles [m] (``+inf`` when there are none)."""
-        return float(self.distance.min()) if self.distance.size else math.inf
-
-
-class PairTable(NamedTuple):
-    """Every (arm capsule, obstacle) pair: ``distance`` (k, m) [m]; points and normal (k, m, 3).
-
-    ``normal`` points from the obstacle toward the arm; ``point_arm`` is on the
-    capsule's surface, ``point_obstacle`` on the obstacle's.
-    """
-
-    distance: np.ndarray
-    point_arm: np.ndarray
-    point_obstacle: np.ndarray
-    normal: np.ndarray
-
-
-def capsule_on_link(robot: Robot, link: int | str, a: Any, b: Any, radius: float) -> LinkCapsule:
-    """A :class:`~elbowroom.LinkCapsule` from a segment given in the *link* frame.
-
-    ``a``, ``b`` (3,) [m] in the frame of ``link`` (index or name), ``radius`` [m] >= 0.
-    """
-    from elbowroom.geometry.shapes import nonnegative, vec3
-
-    li = robot.link_index(link)
-    frame = robot.model.frames[robot._link_frames[li]]
-    pa = frame.placement.act(vec3(a, "capsule.a"))
-    pb = frame.placement.act(vec3(b, "capsule.b"))
-    return LinkCapsule(li, int(frame.parentJoint), pa, pb, nonnegative(radius, "capsule.radius"))
-
-
-class ArmGeometry:
-    """A robot's collision capsules as arrays, with batched distance queries.
-
-    Args:
-        robot: the :class:`~elbowroom.Robot`.
-        capsules: the capsules to use (default: ``robot.capsules``), e.g. from
-            :func:`capsule_on_link`; each is checked (joint and link exist,
-            finite ends, radius >= 0).
-        cloud_spacing: sample spacing [m] along each capsule for point-cloud
-            queries (accuracy does not depend on it; see :mod:`elbowroom.geometry.cloud`).
-    """
-
-    def __init__(
-        self,
-        robot: Robot,
-        capsules: Sequence[LinkCapsule] | None = None,
-        *,
-        cloud_spacing: float = DEFAULT_SPACING,
-        compiled: bool | None = None,
-    ) -> None:
-        self.robot = robot
-        self.model: pin.Model = robot.model
-        self.data: pin.Data = self.model.createData()
-        self.n: int = robot.n
-        caps = tuple(robot.capsules if capsules is None else capsules)
-        for i, c in enumerate(caps):
-            self._check_capsule(i, c)
-        if not (math.isfinite(cloud_spacing) and cloud_spacing > 0.0):
-            raise InputError("cloud_spacing", cloud_spacing, "must be a finite number > 0 [m]")
-        self.cloud_spacing = float(cloud_spacing)
-        self.capsules: tuple[LinkCapsule, ...] = caps
-        self.k = len(caps)
-        self.joint = np.array([c.joint for c in caps], dtype=np.intp)
-        self.link = np.array([c.link for c in caps], dtype=np.intp)
-        self.radius = np.array([c.radius for c in caps], dtype=float)
-        # Homogeneous ends in the joint frames, (k, 4, 2): columns a and b.
-        self._ends = np.ones((self.k, 4, 2))
-        for i, c in enumerate(caps):
-            self._ends[i, :3, 0] = c.a
-            self._ends[i, :3, 1] = c.b
-        self._inv_len2 = inverse_lengths2(self._ends[:, :3, 0], self._ends[:, :3, 1])
-        # Index -1 (no capsule: an empty point cloud) maps to link/joint -1.
-        self._link_ext = np.append(self.link, -1)
-        self._joint_ext = np.append(self.joint, -1)
-        self._H = np.zeros((self.k, 4, 4))
+    def _init_queries(self, compiled: bool | None) -> None:
+        """The query caches (per obstacle set) and the compiled few-spheres kernel
+        (numba; ``compiled=None``: when available)."""
         self._rsum: weakref.WeakKeyDictionary[ObstacleSet, np.ndarray] = weakref.WeakKeyDictionary()
         self._plans: weakref.WeakKeyDictionary[ObstacleSet, _SpherePlan] = (
             weakref.WeakKeyDictionary()
         )
-        self._joint_list = [int(j) for j in self.joint]
-        self._ids = [(c, int(self.link[c]), int(self.joint[c])) for c in range(self.k)]
-        self._inv_len2_list = self._inv_len2.tolist()
-        self._radius_list = self.radius.tolist()
-        self._ids_array = np.array(self._ids, dtype=np.intp).reshape(-1, 3)
-        # The compiled few-spheres kernel (numba; compiled=None: when available).
         self._kernel: Any = None
         if compiled is not False:
             from elbowroom.geometry.compiled import sphere_kernel
@@ -225,142 +98,7 @@ class ArmGeometry:
                 raise InputError(
                     "compiled", compiled, "needs numba (pip install numba), which is missing here"
                 )
-        self._joint_of_link = np.array(
-            [robot.model.frames[f].parentJoint for f in robot._link_frames], dtype=np.intp
-        )
-        # supports[j, v] = 1 when velocity index v moves joint j's frame.
-        self._support = np.zeros((self.model.njoints, self.n))
-        for j in range(self.model.njoints):
-            for s in self.model.supports[j]:
-                if s > 0:
-                    jm = self.model.joints[s]
-                    self._support[j, jm.idx_v : jm.idx_v + jm.nv] = 1.0
 
-    def _check_capsule(self, i: int, c: Any) -> None:
-        field = f"capsules[{i}]"
-        if not isinstance(c, LinkCapsule):
-            raise InputError(field, c, "expected a LinkCapsule")
-        if not (0 <= int(c.joint) < self.model.njoints):
-            raise InputError(
-                f"{field}.joint", c.joint, f"expected a joint id 0..{self.model.njoints - 1}"
-            )
-        if not (0 <= int(c.link) < len(self.robot.link_names)):
-            raise InputError(
-                f"{field}.link",
-                c.link,
-                f"expected a link index 0..{len(self.robot.link_names) - 1}",
-            )
-        for name in ("a", "b"):
-            v = np.asarray(getattr(c, name), dtype=float)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise InputError(
-                    f"{field}.{name}", getattr(c, name), "expected 3 finite coordinates [m]"
-                )
-        if not (math.isfinite(c.radius) and c.radius >= 0.0):
-            raise InputError(f"{field}.radius", c.radius, "must be a finite number >= 0 [m]")
-
-    # ------------------------------------------------------------ kinematics
-    def check_q(self, q: Any) -> np.ndarray:
-        """``q`` as a finite float array (n,) (fast path for float arrays)."""
-        if (
-            type(q) is np.ndarray
-            and q.dtype == np.float64
-            and q.shape == (self.n,)
-            and np.isfinite(q).all()
-        ):
-            return q
-        return self.robot.check_q(q)
-
-    def _ends_world(
-        self, q: np.ndarray, data: pin.Data | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        if data is None:
-            data = self.data
-            pin.forwardKinematics(self.model, data, q)
-        E = self._ends_placed(data.oMi)
-        return E[:, :3, 0], E[:, :3, 1]
-
-    def _ends_placed(self, oMi: Any) -> np.ndarray:
-        """Homogeneous world ends (k, 4, 2) (columns a, b) from the joint placements ``oMi``."""
-        H = self._H
-        # One conversion of the whole vector is cheaper than indexing it per capsule.
-        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
-        for i, j in enumerate(self._joint_list):
-            H[i] = placements[j].np
-        E: np.ndarray = H @ self._ends
-        return E
-
-    def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World ends ``a`` (k, 3), ``b`` (k, 3) [m] and radii (k,) [m] of the capsules at ``q``."""
-        A, B = self._ends_world(self.check_q(q))
-        return A.copy(), B.copy(), self.radius.copy()
-
-    def link_joints(self, links: Any) -> np.ndarray:
-        """Pinocchio joint ids (m,) carrying the given link indices (m,) (-1 stays -1)."""
-        li = np.asarray(links, dtype=np.intp).reshape(-1)
-        return np.where(li >= 0, self._joint_of_link[li], -1)
-
-    def joint_torque(self, q: Any, points: Any, joints: Any, forces: Any) -> np.ndarray:
-        """``tau = sum_j J_p(p_j)^T F_j`` (n,) [N m] for forces ``F_j`` (m, 3) [N] at world points ``p_j`` (m, 3).
-
-        ``joints`` (m,) are the Pinocchio joints whose bodies carry the points
-        (``ArmProximity.joint``; :meth:`link_joints` from link indices); rows
-        with -1 are skipped. ``J_p`` is the world-frame translational Jacobian
-        of the point fixed to that body: ``J_p^T F = J^T [F; p x F]`` over the
-        joints that move it.
-        """
-        q = self.check_q(q)
-        P = np.asarray(points, dtype=float).reshape(-1, 3)
-        F = np.asarray(forces, dtype=float).reshape(-1, 3)
-        jts = self._check_joints(joints, P.shape[0])
-        keep = jts >= 0
-        if not keep.all():
-            P, F, jts = P[keep], F[keep], jts[keep]
-        if jts.size == 0:
-            return np.zeros(self.n)
-        pin.computeJointJacobians(self.model, self.data, q)
-        J = self.data.J  # (6, n): world-frame columns [v_origin; omega]
-        W = np.empty((jts.size, 6))
-        W[:, :3] = F
-        # p x F, written out (the moment of F about the world origin).
-        W[:, 3] = P[:, 1] * F[:, 2] - P[:, 2] * F[:, 1]
-        W[:, 4] = P[:, 2] * F[:, 0] - P[:, 0] * F[:, 2]
-        W[:, 5] = P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0]
-        T = W @ J  # (m, n)
-        T *= self._support[jts]
-        tau: np.ndarray = T.sum(axis=0)
-        return tau
-
-    def point_velocities(self, q: Any, dq: Any, points: Any, joints: Any) -> np.ndarray:
-        """World velocities (m, 3) [m/s] of world points (m, 3) fixed to the bodies of ``joints`` (m,).
-
-        ``v = J_p(p) dq``; rows with joint -1 are zero.
-        """
-        q = self.check_q(q)
-        dq = self.robot.check_q(dq, "dq")
-        P = np.asarray(points, dtype=float).reshape(-1, 3)
-        jts = self._check_joints(joints, P.shape[0])
-        out = np.zeros((jts.size, 3))
-        keep = jts >= 0
-        if not keep.any():
-            return out
-        pin.computeJointJacobians(self.model, self.data, q)
-        V = (self._support[jts[keep]] * dq) @ self.data.J.T  # (m, 6)
-        v, w, p = V[:, :3], V[:, 3:], P[keep]
-        out[keep, 0] = v[:, 0] + w[:, 1] * p[:, 2] - w[:, 2] * p[:, 1]
-        out[keep, 1] = v[:, 1] + w[:, 2] * p[:, 0] - w[:, 0] * p[:, 2]
-        out[keep, 2] = v[:, 2] + w[:, 0] * p[:, 1] - w[:, 1] * p[:, 0]
-        return out
-
-    def _check_joints(self, joints: Any, m: int) -> np.ndarray:
-        jts = np.asarray(joints, dtype=np.intp).reshape(-1)
-        if jts.shape != (m,) or np.any(jts >= self.model.njoints) or np.any(jts < -1):
-            raise InputError(
-                "joints", joints, f"expected {m} joint ids in -1..{self.model.njoints - 1}"
-            )
-        return jts
-
-    # -------------------------------------------------------------- queries
     def query(
         self, q: Any, obstacles: Obstacles, t: float = 0.0, *, data: pin.Data | None = None
     ) -> ArmProximity:
@@ -673,7 +411,7 @@ class _SpherePlan:
     motion makes every call go through :meth:`ObstacleSet.offsets`.
     """
 
-    def __init__(self, geo: ArmGeometry, obs: ObstacleSet) -> None:
+    def __init__(self, geo: ProximityQueries, obs: ObstacleSet) -> None:
         self.radius_sum_array = np.ascontiguousarray(geo.radius[:, None] + obs.sphere_radius)
         self.radius_sum: list[list[float]] = self.radius_sum_array.tolist()
         self.radii_array = np.ascontiguousarray(obs.sphere_radius, dtype=float)
@@ -750,21 +488,3 @@ def _check_t(t: Any) -> float:
     if not math.isfinite(x):
         raise InputError("t", t, "expected a finite time [s]")
     return x
-
-
-_CACHE: weakref.WeakKeyDictionary[Any, dict[bool, ArmGeometry]] = weakref.WeakKeyDictionary()
-
-
-def arm_geometry(robot: Robot) -> ArmGeometry:
-    """The :class:`ArmGeometry` of ``robot``'s own capsules (built once per robot, then cached;
-    one with and one without the compiled kernels, as :func:`~elbowroom.geometry.compiled.numba_enabled` says)."""
-    from elbowroom.geometry.compiled import numba_enabled
-
-    built = _CACHE.get(robot)
-    if built is None:
-        built = _CACHE[robot] = {}
-    on = numba_enabled()
-    geo = built.get(on)
-    if geo is None:
-        geo = built[on] = ArmGeometry(robot, compiled=on)
-    return geo
