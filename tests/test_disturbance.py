@@ -221,7 +221,7 @@ def test_seed_with_model_error_completes_with_the_observer(
     error: tuple[str, ...], tmp_path: Path
 ) -> None:
     scenario = load_scenario("seed", [*error, "control.observer.enabled=true"])
-    result = run_scenario(scenario, tmp_path, plant="mujoco", progress=False)
+    result = run_scenario(scenario, tmp_path, plant="mujoco", progress=False, figures=False)
     assert result.ok, result.errors
     for name, run in result.runs.items():
         m = run.metrics

@@ -276,7 +276,7 @@ T_EARLY, T_LATE = 0.1, 0.7  # before the arm nears the ball, and while it is pus
 
 def short_run(out: Path) -> RunResult:
     """The seed scenario compressed to 1.5 s on the ideal plant: three variants, ~1 s."""
-    return run_scenario("seed", out, plant="ideal", overrides=SHORT, progress=False)
+    return run_scenario("seed", out, plant="ideal", overrides=SHORT, progress=False, figures=False)
 
 
 @pytest.fixture(scope="module")

@@ -15,10 +15,10 @@ import pytest
 import elbowroom as er
 from elbowroom.errors import InputError
 from elbowroom.report.figures import write_run_figures
-from elbowroom.report.html import report_html, scenario_text, write_report
+from elbowroom.report.html import report_html, write_report
 from elbowroom.report.replay import write_replay
 from elbowroom.scenario import load_scenario, scenario_path
-from elbowroom.scenario.run import RunResult
+from elbowroom.scenario.run import RunResult, scenario_text
 from test_replay import (
     CHROMIUM,
     Browser,
@@ -33,8 +33,10 @@ from test_replay import (
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> RunResult:
-    """A run folder as ``elbowroom run`` leaves it: data, figures, replay."""
+    """A run folder as ``elbowroom run`` leaves it (data, figures, replay), except that its
+    ``scenario.toml`` is gone (the report then shows the built-in's text, flagged)."""
     result = short_run(tmp_path_factory.mktemp("report-run"))
+    (result.out_dir / "scenario.toml").unlink()
     logs = {k: r.log for k, r in result.runs.items()}
     a = result.scenario.avoidance
     write_run_figures(logs, result.out_dir, title="seed", d_safe=a.d_safe, d_lim=a.d_lim)

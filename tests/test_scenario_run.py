@@ -61,7 +61,11 @@ def test_seed_variants_side_by_side(tmp_path: Path) -> None:
 
 def test_a_scenario_by_name_with_overrides_and_no_variants(tmp_path: Path) -> None:
     result = run_scenario(
-        "crossing", tmp_path, controller_factory=make_joint_pd, overrides=["sim.duration=0.2"]
+        "crossing",
+        tmp_path,
+        controller_factory=make_joint_pd,
+        overrides=["sim.duration=0.2"],
+        figures=False,
     )
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert "variants" not in doc and doc["steps"] == 200 and doc["plant"] == "mujoco"
@@ -74,7 +78,9 @@ def test_a_failing_variant_keeps_its_rows_and_the_others_run(tmp_path: Path) -> 
         return JointPD(robot, ref, opts, fail_at=0.1 if opts.avoidance.D_N == 2.0 else None)
 
     scenario = load_scenario("seed", ["sim.duration=0.2"])
-    result = run_scenario(scenario, tmp_path, plant="ideal", controller_factory=factory)
+    result = run_scenario(
+        scenario, tmp_path, plant="ideal", controller_factory=factory, figures=False
+    )
     assert not result.ok and set(result.errors) == {"B"}
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["variants"]["B"]["steps"] == 100
@@ -129,10 +135,48 @@ def test_new_run_dir_is_unique(tmp_path: Path) -> None:
 def test_every_builtin_runs_end_to_end_briefly(name: str, tmp_path: Path) -> None:
     """0.15 s of every built-in on MuJoCo with the test controller: no error, no contact, no NaN."""
     result = run_scenario(
-        load_scenario(name, ["sim.duration=0.15"]), tmp_path, controller_factory=make_joint_pd
+        load_scenario(name, ["sim.duration=0.15"]),
+        tmp_path,
+        controller_factory=make_joint_pd,
+        figures=False,
     )
     assert result.ok, result.errors
     for run in result.runs.values():
         assert run.metrics["collisions"] == 0
         assert run.metrics["ee_error_dynamic_max_m"] < 1e-3
         assert not np.isnan(run.log.q).any() and not np.isnan(run.log.x).any()
+
+
+def test_run_scenario_writes_the_folder_elbowroom_run_writes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """From Python and from the command line: the same files, the same metrics."""
+    import sys
+
+    from elbowroom import cli
+
+    overrides = ["sim.duration=0.3", "trajectory[0].duration=0.3", "sim.plant=ideal"]
+    result = run_scenario("seed", tmp_path / "py", overrides=overrides, progress=False)
+    argv = ["elbowroom", "run", "seed", "--out", str(tmp_path / "cli")]
+    monkeypatch.setattr(sys, "argv", [*argv, *(a for o in overrides for a in ("--set", o))])
+    with pytest.raises(SystemExit) as info:
+        cli.main()
+    assert info.value.code in (0, None), capsys.readouterr().err
+    names = {p.name for p in (tmp_path / "py").iterdir()}
+    assert names == {p.name for p in (tmp_path / "cli").iterdir()}
+    assert {"metrics.json", "scenario.toml", "replay.html", "report.html"} <= names
+    assert sum(n.endswith(".png") for n in names) >= 4
+    assert set(result.written) == set((tmp_path / "py").iterdir())
+    timing = ("control_step_us_median", "control_step_us_p99", "sim_wall_s", "realtime_factor")
+
+    def figures(folder: str) -> dict[str, Any]:
+        doc = json.loads((tmp_path / folder / "metrics.json").read_text())
+        return {
+            v: {k: x for k, x in m.items() if k not in timing and "wall" not in k}
+            for v, m in doc["variants"].items()
+        }
+
+    assert figures("py") == figures("cli")
+    assert (tmp_path / "py" / "scenario.toml").read_text() == (
+        tmp_path / "cli" / "scenario.toml"
+    ).read_text()

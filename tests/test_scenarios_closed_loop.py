@@ -34,7 +34,7 @@ def run(name: str, plant: str, tmp: Path, overrides: tuple[str, ...] = ()) -> Ru
     if key not in _cache:
         out = tmp / f"{name}-{plant}-{len(_cache)}"
         _cache[key] = run_scenario(
-            load_scenario(name, list(overrides)), out, plant=plant, progress=False
+            load_scenario(name, list(overrides)), out, plant=plant, progress=False, figures=False
         )
     return _cache[key]
 

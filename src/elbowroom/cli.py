@@ -152,12 +152,16 @@ def validate(
     """Check a scenario file: keys, values, and that every variant can be built and started."""
     from elbowroom.scenario import load_scenario
     from elbowroom.scenario.build import build_runs
+    from elbowroom.scene.proximity import arm_geometry
 
     sc = load_scenario(scenario, set_ or [], check=False)
     console = Console() if sys.stdout.isatty() else Console(width=140)
     for name, setup in build_runs(sc):
         clearance = (
-            min(p.distance for p in setup.robot.proximity(setup.q0, setup.obstacles, 0.0))
+            min(
+                p.distance
+                for p in arm_geometry(setup.robot).proximity(setup.q0, setup.obstacles, 0.0)
+            )
             if setup.obstacles
             else float("inf")
         )
@@ -236,9 +240,6 @@ def run(
 
     Metrics, time series, the seed's Fig. 5-8, a 3D replay and a report go to --out.
     """
-    from elbowroom.report.figures import write_run_figures
-    from elbowroom.report.html import scenario_text, write_report
-    from elbowroom.report.replay import write_replay
     from elbowroom.scenario import load_scenario
     from elbowroom.scenario.run import new_run_dir, run_scenario
     from elbowroom.sim.plants import PLANTS
@@ -249,17 +250,8 @@ def run(
         raise InputError("--plant", plant, "expected " + " or ".join(map(repr, PLANTS)))
     sc = load_scenario(scenario, set_ or [], check=False)
     out_dir = out if out is not None else new_run_dir("runs", sc.name or "run")
-    result = run_scenario(sc, out_dir, plant=plant)
-    logs = {name: r.log for name, r in result.runs.items()}
-    scenario_file = Path(out_dir) / "scenario.toml"
-    scenario_file.write_text(scenario_text(sc))
-    written = [*result.files.values(), scenario_file]
-    if figures:
-        written += write_run_figures(
-            logs, out_dir, title=sc.name, d_safe=sc.avoidance.d_safe, d_lim=sc.avoidance.d_lim
-        )
-        written.append(write_replay(result, out_dir))
-        written.append(write_report(out_dir))
+    result = run_scenario(sc, out_dir, plant=plant, figures=figures)
+    written = result.written
     # Piped output gets room for the whole table (13 columns) on one line per run.
     console = Console() if sys.stdout.isatty() else Console(width=200)
     from rich.markup import escape

@@ -229,7 +229,13 @@ def _simulation_section(cfg: Settings, progress: Progress | None) -> list[dict[s
         # Warm-up: the plants' first construction and step, not counted.
         for plant in ("mujoco", "ideal"):
             warm = load_scenario("seed5", ["sim.duration=0.05"], check=False)
-            run_scenario(warm, os.path.join(tmp, f"warmup-{plant}"), plant=plant, progress=False)
+            run_scenario(
+                warm,
+                os.path.join(tmp, f"warmup-{plant}"),
+                plant=plant,
+                progress=False,
+                figures=False,
+            )
         for name in builtin_scenarios():
             for plant in ("mujoco", "ideal"):
                 _say(progress, f"simulation: {name} on {plant}")
@@ -237,7 +243,11 @@ def _simulation_section(cfg: Settings, progress: Progress | None) -> list[dict[s
                 try:
                     sc = load_scenario(name, overrides, check=False)
                     result = run_scenario(
-                        sc, os.path.join(tmp, f"{name}-{plant}"), plant=plant, progress=False
+                        sc,
+                        os.path.join(tmp, f"{name}-{plant}"),
+                        plant=plant,
+                        progress=False,
+                        figures=False,
                     )
                 except ElbowroomError as exc:
                     rows.append({**head, "run": None, "realtime_factor": None, "error": str(exc)})

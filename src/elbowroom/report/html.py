@@ -28,12 +28,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from elbowroom.errors import InputError
+from elbowroom.errors import ElbowroomError, InputError
+from elbowroom.scenarios import scenario_path
 
 if TYPE_CHECKING:
-    from elbowroom.scenario.schema import Scenario
+    pass
 
-__all__ = ["METRIC_ROWS", "report_html", "scenario_text", "write_report"]
+__all__ = ["METRIC_ROWS", "report_html", "write_report"]
 
 #: Metrics shown first, in this order: key, label, unit shown, factor from the SI value.
 METRIC_ROWS: tuple[tuple[str, str, str, float], ...] = (
@@ -205,37 +206,17 @@ def _figures(run_dir: Path, variants: list[str]) -> str:
     return "<div class=figs>" + "".join(out) + "</div>"
 
 
-def scenario_text(scenario: Scenario) -> str:
-    """The scenario as text to save next to a run (``scenario.toml``): its source file's
-    text, headed by comments naming the source, the variant and the ``--set`` overrides."""
-    head = [f"# scenario {scenario.name!r} from {scenario.source or 'an in-memory table'}"]
-    overrides = tuple(getattr(scenario, "_overrides", ()) or ())
-    if overrides:
-        head.append("# overrides (--set), applied on top of the text below:")
-        head += [f"#   {o}" for o in overrides]
-    if scenario.variant_name:
-        head.append(f"# variant: {scenario.variant_name}")
-    body = _source_text(scenario.source)
-    if body is None:
-        body = "# (the source text is not available; the validated table follows as JSON)\n"
-        body += "\n".join("# " + line for line in json.dumps(scenario.raw, indent=2).splitlines())
-    return "\n".join(head) + "\n\n" + body.rstrip() + "\n"
+def _builtin_text(source: str) -> str | None:
+    """The text of a built-in scenario named by a run's ``source`` (``builtin:NAME``).
 
-
-def _source_text(source: str) -> str | None:
-    if not source:
+    Only built-ins: a path in a run folder's ``metrics.json`` is not followed (a
+    crafted folder would otherwise copy any file into the page)."""
+    if not source.startswith("builtin:"):
         return None
-    if source.startswith("builtin:"):
-        try:
-            from elbowroom.scenario.load import scenario_path
-
-            return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
-        except Exception:  # an unknown built-in: no text
-            return None
-    p = Path(source)
-    if p.is_file():
-        return p.read_text(encoding="utf-8")
-    return None
+    try:
+        return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
+    except ElbowroomError:  # an unknown built-in: no text
+        return None
 
 
 def _scenario_section(run_dir: Path, metrics: Mapping[str, Any], given: str | None) -> str:
@@ -245,7 +226,7 @@ def _scenario_section(run_dir: Path, metrics: Mapping[str, Any], given: str | No
         text, note = (run_dir / "scenario.toml").read_text(encoding="utf-8"), ""
     else:
         src = str(metrics.get("source") or "")
-        found = _source_text(src)
+        found = _builtin_text(src)
         if found is None:
             return "<p class=note>The scenario text was not saved with this run.</p>"
         text = found

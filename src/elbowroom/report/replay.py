@@ -89,32 +89,26 @@ ReplayInput: TypeAlias = (
 )
 
 
-def _from_variant(run: VariantRun) -> ReplaySource:
-    s = run.setup
-    return ReplaySource(run.log, s.robot, tuple(s.obstacles), s.control.avoidance)
-
-
 def _as_source(name: str, item: object) -> ReplaySource:
-    from elbowroom.scenario.run import VariantRun
-
     if isinstance(item, ReplaySource):
         return item
-    if isinstance(item, VariantRun):
-        return _from_variant(item)
+    convert = getattr(item, "replay_source", None)  # a VariantRun
+    if callable(convert):
+        return convert()
     raise InputError(f"runs[{name!r}]", item, "expected a VariantRun or a ReplaySource")
 
 
 def replay_sources(result_or_runs: ReplayInput) -> dict[str, ReplaySource]:
-    """The runs to replay, by name, from any accepted input (see :func:`write_replay`)."""
-    from elbowroom.scenario.run import RunResult, VariantRun
+    """The runs to replay, by name, from any accepted input (see :func:`write_replay`).
 
-    item: object = result_or_runs
-    if isinstance(item, RunResult):
-        item = item.runs
+    A run result is anything with a ``runs`` mapping, a run anything with a
+    ``replay_source()`` method (:class:`~elbowroom.scenario.run.VariantRun`): the
+    replay page does not depend on how the runs were made."""
+    item: object = getattr(result_or_runs, "runs", result_or_runs)
     if isinstance(item, ReplaySource):
         return {"run": item}
-    if isinstance(item, VariantRun):
-        return {item.name: _from_variant(item)}
+    if callable(getattr(item, "replay_source", None)):
+        return {str(getattr(item, "name", "run")): _as_source("run", item)}
     if isinstance(item, Mapping):
         out = {str(k): _as_source(str(k), v) for k, v in item.items()}
         if out:

@@ -14,34 +14,15 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Iterable
-from importlib import resources
 from pathlib import Path
 
 from elbowroom.errors import InputError, UnknownNameError
 from elbowroom.scenario.build import build_runs
 from elbowroom.scenario.keys import apply_overrides
 from elbowroom.scenario.schema import Scenario, parse_scenario
+from elbowroom.scenarios import builtin_scenarios, scenario_path
 
 __all__ = ["builtin_scenarios", "load_scenario", "scenario_path"]
-
-
-def builtin_scenarios() -> dict[str, str]:
-    """Built-in scenario names and their one-line descriptions."""
-    out = {}
-    folder = resources.files("elbowroom") / "scenarios"
-    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
-        if entry.name.endswith(".toml"):
-            doc = tomllib.loads(entry.read_text())
-            out[entry.name[:-5]] = str(doc.get("description", "")).strip().splitlines()[0:1]
-    return {k: (v[0] if v else "") for k, v in out.items()}
-
-
-def scenario_path(name: str) -> Path:
-    """Path of the built-in scenario ``name``."""
-    path = Path(str(resources.files("elbowroom") / "scenarios" / f"{name}.toml"))
-    if not path.is_file():
-        raise UnknownNameError("scenario", name, builtin_scenarios())
-    return path
 
 
 def load_scenario(

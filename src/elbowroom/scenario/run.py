@@ -1,10 +1,14 @@
-"""Run a scenario: every variant simulated, its figures computed, the files written.
+"""Run a scenario: every variant simulated, the run folder written.
 
-:func:`run_scenario` is everything ``elbowroom run`` does except the figures::
+:func:`run_scenario` is what ``elbowroom run`` does, from Python; it writes the
+same folder (``metrics.json``, ``timeseries.csv``/``.npz``, ``scenario.toml``
+and, unless ``figures=False``, the PNG figures, ``replay.html`` and
+``report.html``)::
 
     result = run_scenario("seed", "runs/seed", plant="ideal")
     result.metrics["variants"]["A"]["min_distance_m"]
     result.runs["A"].log.q            # (T, n)
+    result.files["replay"]            # runs/seed/replay.html
 
 Order of work: every variant's setup, controller and plant is built first (so a
 bad controller name or an impossible scenario stops the run before anything
@@ -18,13 +22,18 @@ are written.
 from __future__ import annotations
 
 import datetime as _dt
+import json
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from elbowroom.errors import ElbowroomError
+from elbowroom.report.figures import write_run_figures
+from elbowroom.report.html import write_report
+from elbowroom.report.replay import ReplaySource, write_replay
 from elbowroom.scenario.build import Setup, build_runs
+from elbowroom.scenarios import scenario_path
 from elbowroom.sim.log import SimLog
 from elbowroom.sim.loop import simulate
 from elbowroom.sim.metrics import compute_metrics
@@ -44,6 +53,7 @@ __all__ = [
     "default_controller_factory",
     "new_run_dir",
     "run_scenario",
+    "scenario_text",
 ]
 
 #: ``factory(name, robot, reference, options) -> Controller``.
@@ -74,6 +84,11 @@ class VariantRun:
     log: SimLog
     metrics: dict[str, Any]
 
+    def replay_source(self) -> ReplaySource:
+        """What the 3D replay draws of this run: its log, robot, obstacles and distances."""
+        s = self.setup
+        return ReplaySource(self.log, s.robot, tuple(s.obstacles), s.control.avoidance)
+
 
 @dataclass
 class RunResult:
@@ -84,7 +99,9 @@ class RunResult:
         out_dir: the output folder.
         runs: one :class:`VariantRun` per variant (or one named after the scenario), in order.
         metrics: the content of ``metrics.json``.
-        files: ``{"metrics": path, "csv": path, "npz": path}``.
+        files: what was written: ``metrics``, ``csv``, ``npz``, ``scenario`` (the
+            ``scenario.toml``) and with figures ``figures`` (a list of PNG paths is in
+            ``figure_paths``), ``replay``, ``report``.
     """
 
     scenario: Scenario
@@ -92,6 +109,12 @@ class RunResult:
     runs: dict[str, VariantRun] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
+    figure_paths: list[Path] = field(default_factory=list)
+
+    @property
+    def written(self) -> list[Path]:
+        """Every file written into :attr:`out_dir`."""
+        return [*self.files.values(), *self.figure_paths]
 
     @property
     def errors(self) -> dict[str, str]:
@@ -131,6 +154,37 @@ def _document(scenario: Scenario, plant: str | None, runs: dict[str, VariantRun]
     return {**head, "variants": {k: r.metrics for k, r in runs.items()}}
 
 
+def scenario_text(scenario: Scenario) -> str:
+    """The scenario as text to save next to a run (``scenario.toml``): its source file's
+    text, headed by comments naming the source, the variant and the ``--set`` overrides."""
+    head = [f"# scenario {scenario.name!r} from {scenario.source or 'an in-memory table'}"]
+    overrides = scenario.overrides
+    if overrides:
+        head.append("# overrides (--set), applied on top of the text below:")
+        head += [f"#   {o}" for o in overrides]
+    if scenario.variant_name:
+        head.append(f"# variant: {scenario.variant_name}")
+    body = _source_text(scenario.source)
+    if body is None:
+        body = "# (the source text is not available; the validated table follows as JSON)\n"
+        body += "\n".join("# " + line for line in json.dumps(scenario.raw, indent=2).splitlines())
+    return "\n".join(head) + "\n\n" + body.rstrip() + "\n"
+
+
+def _source_text(source: str) -> str | None:
+    if not source:
+        return None
+    if source.startswith("builtin:"):
+        try:
+            return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
+        except ElbowroomError:  # an unknown built-in: no text
+            return None
+    p = Path(source)
+    if p.is_file():
+        return p.read_text(encoding="utf-8")
+    return None
+
+
 def run_scenario(
     scenario: Scenario | str | Path,
     out_dir: str | Path,
@@ -139,8 +193,13 @@ def run_scenario(
     *,
     overrides: Iterable[str] = (),
     progress: bool | None = None,
+    figures: bool = True,
 ) -> RunResult:
-    """Simulate every variant of ``scenario`` and write ``out_dir/metrics.json``, ``timeseries.csv``, ``.npz``.
+    """Simulate every variant of ``scenario`` and write the run folder ``elbowroom run`` writes.
+
+    ``out_dir`` gets ``metrics.json``, ``timeseries.csv``, ``timeseries.npz`` (rewritten
+    after each variant), ``scenario.toml`` (the scenario's text, its overrides named) and,
+    with ``figures``, the PNG figures, ``replay.html`` and ``report.html``.
 
     Args:
         scenario: a :class:`~elbowroom.scenario.Scenario`, or a built-in name or path
@@ -149,6 +208,8 @@ def run_scenario(
         plant: ``"mujoco"`` or ``"ideal"`` instead of the scenario's ``sim.plant``.
         controller_factory: builds the controller of each run (default: the registry).
         progress: progress bar (``None``: on a terminal, for runs of 3 s or more).
+        figures: also write the figures, the 3D replay and the report (what
+            ``elbowroom run --no-figures`` leaves out).
 
     Raises:
         ElbowroomError: an impossible scenario or a bad controller name (before simulating).
@@ -195,7 +256,17 @@ def run_scenario(
         if log.error and log.error.startswith("interrupted"):
             interrupted = True
             break
+    files["scenario"] = out / "scenario.toml"
+    files["scenario"].write_text(scenario_text(scenario), encoding="utf-8")
     result.files = files
     if interrupted:
         raise KeyboardInterrupt
+    if figures and result.runs:
+        a = scenario.avoidance
+        logs = {k: r.log for k, r in result.runs.items()}
+        result.figure_paths = write_run_figures(
+            logs, out, title=scenario.name, d_safe=a.d_safe, d_lim=a.d_lim
+        )
+        files["replay"] = write_replay(result, out)
+        files["report"] = write_report(out)
     return result

@@ -331,6 +331,11 @@ class Scenario(Section):
         return self._source
 
     @property
+    def overrides(self) -> tuple[str, ...]:
+        """The ``key.path=value`` overrides (``--set``) applied on top of the source text."""
+        return self._overrides
+
+    @property
     def variant_name(self) -> str | None:
         """The variant this scenario is (after :meth:`variant`), else None."""
         return self._variant
