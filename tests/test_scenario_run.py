@@ -180,3 +180,34 @@ def test_run_scenario_writes_the_folder_elbowroom_run_writes(
     assert (tmp_path / "py" / "scenario.toml").read_text() == (
         tmp_path / "cli" / "scenario.toml"
     ).read_text()
+
+
+def test_a_controllers_own_options_from_the_scenario(tmp_path: Path) -> None:
+    """``[control.options]`` reaches the controller; unknown keys and bad values name the key."""
+    from elbowroom.control.registry import CONTROLLER_KINDS
+    from elbowroom.errors import InputError
+
+    assert CONTROLLER_KINDS["gradient_projection"].own_options() == {"v_escape": 0.3, "k_v": 20.0}
+    assert CONTROLLER_KINDS["qp_dampers"].mode == "velocity"
+    base = ["sim.duration=0.05", "sim.plant=ideal", "control.controller=gradient_projection"]
+    result = run_scenario(
+        "crossing", tmp_path, overrides=[*base, "control.options.v_escape=0.12"], figures=False
+    )
+    ctl_setup = result.runs["crossing"].setup
+    assert ctl_setup.controller_options == {"v_escape": 0.12}
+    from elbowroom.control.registry import make_controller
+
+    ctl = make_controller(
+        "gradient_projection",
+        ctl_setup.robot,
+        ctl_setup.reference,
+        ctl_setup.control,
+        **ctl_setup.controller_options,
+    )
+    assert ctl.v_escape == 0.12  # type: ignore[attr-defined]
+    with pytest.raises(InputError, match=r"^control\.options\.xi: unknown option.*v_escape, k_v"):
+        load_scenario("crossing", [*base, "control.options.xi=2.0"], check=False)
+    with pytest.raises(InputError, match=r"^control\.options\.k_v: expected a value like"):
+        load_scenario("crossing", [*base, "control.options.k_v='fast'"], check=False)
+    with pytest.raises(InputError, match=r"^control\.options\.v_escape: must be > 0"):
+        run_scenario("crossing", tmp_path / "bad", overrides=[*base, "control.options.v_escape=-1"])

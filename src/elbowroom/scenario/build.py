@@ -15,7 +15,7 @@ Every error names the scenario key it comes from.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -25,6 +25,7 @@ from elbowroom.control.config import (
     ControlOptions,
     SensingOptions,
 )
+from elbowroom.control.registry import CONTROLLER_KINDS
 from elbowroom.errors import ElbowroomError, InputError, ModelError, UnreachableError, relabel
 from elbowroom.sim.loop import LoopOptions
 from elbowroom.sim.plant import Friction, Payload
@@ -56,7 +57,8 @@ class Setup:
         q_planned_end: configuration at the end of the planned trajectory (n,) [rad].
         obstacles: the true obstacles.
         camera: the camera the controller sees through, or None.
-        controller: controller name (for the registry); control: its options.
+        controller: controller name (for the registry); controller_options: its own
+            options (``[control.options]``); control: the options every controller takes.
         plant: plant name; plant_options: keyword arguments of the plant.
         loop: the loop options (duration, noise, delay, camera, seed).
     """
@@ -75,6 +77,7 @@ class Setup:
     plant: str
     plant_options: dict[str, Any]
     loop: LoopOptions
+    controller_options: dict[str, Any] = field(default_factory=dict)
 
     def make_plant(self, plant: str | None = None) -> Any:
         """A fresh plant (by default the scenario's) with this setup's options."""
@@ -236,10 +239,8 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
         gains.matrices(m)
         observer = c.observer.options()
         if observer.enabled:
-            from elbowroom.control.registry import _factories
-
-            factory = _factories().get(c.controller)
-            if getattr(factory, "mode", "torque") != "torque":
+            kind = CONTROLLER_KINDS.get(c.controller)
+            if kind is not None and kind.mode != "torque":
                 raise InputError(
                     "control.observer.enabled",
                     True,
@@ -269,7 +270,9 @@ def _control(scenario: Scenario, robot: Robot) -> ControlOptions:
 def _check_clearance(robot: Robot, q0: np.ndarray, obstacles: tuple[Obstacle, ...]) -> None:
     if not obstacles:
         return
-    for p in robot.proximity(q0, obstacles, 0.0):
+    from elbowroom.scene.proximity import arm_geometry
+
+    for p in arm_geometry(robot).proximity(q0, obstacles, 0.0):
         if p.distance <= 0.0:
             o = obstacles[p.obstacle]
             raise InputError(
@@ -335,6 +338,7 @@ def build_setup(scenario: Scenario) -> Setup:
         plant=sim.plant,
         plant_options=plant_options,
         loop=loop,
+        controller_options=dict(scenario.control.options),
     )
 
 

@@ -52,6 +52,9 @@ def _walk(
                 if isinstance(part, int) and get_origin(m) is list:
                     nxt.append(get_args(m)[0])
                     is_field = True
+                elif isinstance(part, str) and get_origin(m) is dict:  # a free table's key
+                    nxt.append(get_args(m)[1])
+                    is_field = True
                 elif isinstance(m, type) and issubclass(m, BaseModel) and isinstance(part, str):
                     if part in m.model_fields:
                         nxt.append(m.model_fields[part].annotation)

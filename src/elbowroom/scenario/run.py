@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from elbowroom.control.registry import make_controller
 from elbowroom.errors import ElbowroomError
 from elbowroom.report.figures import write_run_figures
 from elbowroom.report.html import write_report
@@ -56,23 +57,16 @@ __all__ = [
     "scenario_text",
 ]
 
-#: ``factory(name, robot, reference, options) -> Controller``.
-ControllerFactory = Callable[[str, "Robot", "Trajectory", "ControlOptions"], "Controller"]
+#: ``factory(name, robot, reference, options, **own) -> Controller``; ``own`` (the
+#: scenario's ``[control.options]``) is passed only when the scenario gives some.
+ControllerFactory = Callable[..., "Controller"]
 
 
 def default_controller_factory(
-    name: str, robot: Robot, reference: Trajectory, options: ControlOptions
+    name: str, robot: Robot, reference: Trajectory, options: ControlOptions, **own: Any
 ) -> Controller:
-    """The controller registry: ``elbowroom.control.registry.make_controller``."""
-    try:
-        from elbowroom.control.registry import make_controller
-    except ImportError:
-        raise ElbowroomError(
-            "no controller registry (elbowroom.control.registry) is installed; "
-            "pass controller_factory= to run_scenario"
-        ) from None
-    controller: Controller = make_controller(name, robot, reference, options)
-    return controller
+    """The controller registry: :func:`elbowroom.control.registry.make_controller`."""
+    return make_controller(name, robot, reference, options, **own)
 
 
 @dataclass
@@ -228,7 +222,11 @@ def run_scenario(
         if progress is not None:
             setup = replace(setup, loop=replace(setup.loop, progress=progress))
         controller = controller_factory(
-            setup.controller, setup.robot, setup.reference, setup.control
+            setup.controller,
+            setup.robot,
+            setup.reference,
+            setup.control,
+            **setup.controller_options,
         )
         prepared.append((name, setup, controller, setup.make_plant(plant)))
     result = RunResult(scenario=scenario, out_dir=out)

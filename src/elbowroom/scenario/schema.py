@@ -27,6 +27,7 @@ from elbowroom.control.config import (
     TaskGains,
 )
 from elbowroom.control.disturbance import Observer
+from elbowroom.control.registry import CONTROLLER_KINDS
 from elbowroom.errors import InputError, UnknownNameError, relabel
 from elbowroom.robot.description import TransformSpec
 from elbowroom.scenario.fields import (
@@ -195,7 +196,10 @@ class ObserverSection(Section):
 
 
 class ControlSection(Section):
-    """``[control]``: controller name, period [s], gains, disturbance observer and numerical options."""
+    """``[control]``: controller name, period [s], gains, disturbance observer, numerical
+    options, and ``[control.options]``: the controller's own options (``v_escape`` of
+    ``gradient_projection``, ``xi`` of ``qp_dampers``, ...; see
+    :data:`~elbowroom.control.registry.CONTROLLER_KINDS`)."""
 
     controller: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = DEFAULT_CONTROLLER
     period: Positive = _CO.period
@@ -205,6 +209,14 @@ class ControlSection(Section):
     damping_max: NonNegative = _CO.damping_max
     saturate: bool = _CO.saturate
     hold_damping: NonNegative = _CO.hold_damping
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _own_options(self) -> ControlSection:
+        kind = CONTROLLER_KINDS.get(self.controller)  # another name: a custom factory's
+        if kind is not None:
+            forward(lambda: kind.check_options(self.options), "control")
+        return self
 
 
 class FrictionSection(Section):
