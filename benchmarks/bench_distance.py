@@ -169,7 +169,7 @@ def main() -> None:
             median_us(lambda: geo.query(q, oset, 0.25), per_batch=500), 2
         ),
         "Robot.proximity_list_us": round(
-            median_us(lambda: robot.proximity(q, spheres, 0.25), per_batch=200), 2
+            median_us(lambda: arm_geometry(robot).proximity(q, spheres, 0.25), per_batch=200), 2
         ),
         "forward_kinematics_us": round(median_us(lambda: geo.capsules_world(q), per_batch=500), 2),
     }

@@ -14,6 +14,7 @@ from elbowroom.geometry import Box, Capsule, PointCloud, Sphere, distance
 from elbowroom.geometry.raycast import ray_box, ray_capsule, ray_sphere
 from elbowroom.scene.camera import Camera
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.proximity import arm_geometry
 
 
 def scene() -> list[Any]:
@@ -155,20 +156,20 @@ def test_controller_sees_only_the_delivered_cloud(robots: dict[str, er.Robot]) -
     q = np.zeros(7)
     # A camera behind the arm sees the obstacle's arm-facing side.
     c = Camera.look_at([-1.5, 0.0, 0.6], [0.3, 0.0, 0.6], width=160, height=120, latency=0.1)
-    (before,) = robot.proximity(q, [c.obstacle_at(0.05, [obstacle])])
+    (before,) = arm_geometry(robot).proximity(q, [c.obstacle_at(0.05, [obstacle])])
     assert before.distance == math.inf  # nothing delivered yet: no force
-    (seen,) = robot.proximity(q, [c.obstacle_at(0.5, [obstacle])])
-    (now,) = robot.proximity(q, [obstacle], t=0.5)
+    (seen,) = arm_geometry(robot).proximity(q, [c.obstacle_at(0.5, [obstacle])])
+    (now,) = arm_geometry(robot).proximity(q, [obstacle], t=0.5)
     frame = c.frame_at(0.5, [obstacle])
     assert frame is not None and frame.stamp <= 0.4 + 1e-12
-    (at_stamp,) = robot.proximity(q, [obstacle], t=frame.stamp)
+    (at_stamp,) = arm_geometry(robot).proximity(q, [obstacle], t=frame.stamp)
     # The camera's distance is the true one at capture time, up to the pixel spacing
     # (about 2 mm here), and larger than the true one now: the obstacle approaches.
     assert at_stamp.distance <= seen.distance <= at_stamp.distance + 0.003
     assert seen.distance > now.distance + 0.009
     # A camera on the far side sees only the back of the obstacle: the distance is overestimated.
     far = Camera.look_at([1.5, 0.0, 0.6], [0.3, 0.0, 0.6], width=160, height=120)
-    (back,) = robot.proximity(q, [far.obstacle_at(0.0, [obstacle])])
+    (back,) = arm_geometry(robot).proximity(q, [far.obstacle_at(0.0, [obstacle])])
     assert back.distance > now.distance + 0.05
 
 

@@ -28,7 +28,7 @@ from elbowroom.geometry.shapes import Sphere
 from elbowroom.jit import compiled_kernels
 from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
-from elbowroom.scene.proximity import ArmGeometry, ArmProximity
+from elbowroom.scene.proximity import ArmGeometry, ArmProximity, arm_geometry
 
 needs_numba = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 TOL = {"rtol": 1e-12, "atol": 1e-12}
@@ -73,7 +73,7 @@ def test_few_spheres_kernel_declines_a_centre_on_an_axis() -> None:
 
 
 def moving_spheres(robot: er.Robot, q: np.ndarray, generic: bool) -> object:
-    a, b, _ = robot.capsules_world(q)
+    a, b, _ = arm_geometry(robot).capsules_world(q)
     mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
     obs = [
         Obstacle(Sphere(mid + np.array([0.0, 0.0, 0.09]), 0.03), ConstantVelocity([0, 0.04, 0])),

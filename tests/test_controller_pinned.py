@@ -34,6 +34,7 @@ from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
 from elbowroom.jit import compiled_kernels
 from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, Waypoints, obstacle_set
+from elbowroom.scene.proximity import arm_geometry
 
 DATA = Path(__file__).parent / "data" / "controller_pinned.npz"
 DT = 1e-3
@@ -70,7 +71,7 @@ def beside_elbow(r: er.Robot, q: np.ndarray, gap: float, radius: float = 0.03) -
 
 
 def mid_capsule(r: er.Robot, q: np.ndarray) -> np.ndarray:
-    a, b, _ = r.capsules_world(q)
+    a, b, _ = arm_geometry(r).capsules_world(q)
     return np.asarray(0.5 * (a[len(a) // 2] + b[len(b) // 2]))
 
 

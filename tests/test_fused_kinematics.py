@@ -19,6 +19,7 @@ from elbowroom.geometry.shapes import Box, PointCloud, Sphere
 from elbowroom.jit import compiled_kernels
 from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
+from elbowroom.scene.proximity import arm_geometry
 
 pytestmark = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 
@@ -188,7 +189,7 @@ def _case(name: str, obstacles: str, **opts: object):
     end = start.copy()
     end[:3, 3] += [0.1, -0.08, 0.05]
     ref = er.plan_line(start, end, 0.8)
-    a, b, _ = robot.capsules_world(q0)
+    a, b, _ = arm_geometry(robot).capsules_world(q0)
     mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
     spheres = [
         Obstacle(

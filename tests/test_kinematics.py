@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import elbowroom as er
+from elbowroom.scene.proximity import arm_geometry
 
 N_CONFIGS = 100
 H = 1e-6
@@ -112,11 +113,11 @@ def test_link_poses_and_capsules_follow_the_links(
     assert poses.shape == (len(robot.link_names), 4, 4)
     for k in (0, robot.n):
         np.testing.assert_allclose(poses[k], robot.link_pose(q, k), atol=1e-15)
-    a, b, r = robot.capsules_world(q)
+    a, b, r = arm_geometry(robot).capsules_world(q)
     assert a.shape == b.shape == (len(robot.capsules), 3) and np.all(r > 0)
     # Capsule lengths are invariant under motion.
     q2 = robot.random_configuration(rng)
-    a2, b2, _ = robot.capsules_world(q2)
+    a2, b2, _ = arm_geometry(robot).capsules_world(q2)
     np.testing.assert_allclose(
         np.linalg.norm(b - a, axis=1), np.linalg.norm(b2 - a2, axis=1), atol=1e-12
     )

@@ -79,7 +79,7 @@ def near_scene(
     robot: er.Robot, q: np.ndarray, rng: np.random.Generator, gaps: list[float]
 ) -> list[Sphere]:
     """Spheres at the given surface gaps [m] from random points of random capsules."""
-    A, B, r = robot.capsules_world(q)
+    A, B, r = arm_geometry(robot).capsules_world(q)
     out = []
     for gap in gaps:
         i = int(rng.integers(len(r)))
@@ -117,12 +117,14 @@ def test_tau_v_is_minus_the_gradient_of_the_potential(robot: er.Robot) -> None:
         obstacles = near_scene(robot, q, rng, [0.02, 0.035, 0.005, 0.2])
         if not _clear_minimum(robot, q, obstacles, law):
             continue
-        res = repulsion(robot, q, robot.proximity(q, obstacles), law)
+        res = repulsion(robot, q, arm_geometry(robot).proximity(q, obstacles), law)
         assert res.magnitudes[-1] == 0.0 and res.magnitudes[2] == law.f_max
 
         def V(x: np.ndarray, obs: list[Any] = obstacles) -> float:
             return float(
-                law.potential(np.array([p.distance for p in robot.proximity(x, obs)])).sum()
+                law.potential(
+                    np.array([p.distance for p in arm_geometry(robot).proximity(x, obs)])
+                ).sum()
             )
 
         grad = np.zeros(robot.n)
@@ -141,7 +143,7 @@ def test_tau_v_matches_explicit_point_jacobians(robot: er.Robot) -> None:
     for _ in range(10):
         q = robot.random_configuration(rng)
         obstacles = near_scene(robot, q, rng, [0.03, 0.015])
-        prox = robot.proximity(q, obstacles)
+        prox = arm_geometry(robot).proximity(q, obstacles)
         ref = np.zeros(robot.n)
         for p in prox:
             J = robot.point_jacobian(q, p.link, p.point_arm, world=True)
@@ -177,7 +179,9 @@ def test_no_obstacle_in_range_and_empty_clouds_give_no_force(robots: dict[str, e
     robot = robots["seed7"]
     law = RepulsiveLaw(**SEED)
     q = np.zeros(7)
-    prox = robot.proximity(q, [PointCloud(np.zeros((0, 3))), Sphere([2.0, 0, 0], 0.1)])
+    prox = arm_geometry(robot).proximity(
+        q, [PointCloud(np.zeros((0, 3))), Sphere([2.0, 0, 0], 0.1)]
+    )
     res = repulsion(robot, q, prox, law)
     assert np.all(res.tau == 0.0) and np.all(res.forces == 0.0) and res.total == 0.0
     rel = relative_velocity(robot, q, np.ones(7), prox)
@@ -190,7 +194,9 @@ def test_self_motion_force(robots: dict[str, er.Robot]) -> None:
     law = RepulsiveLaw(**SEED)
     rng = np.random.default_rng(8)
     q = robot.random_configuration(rng)
-    res = repulsion(robot, q, robot.proximity(q, near_scene(robot, q, rng, [0.02])), law)
+    res = repulsion(
+        robot, q, arm_geometry(robot).proximity(q, near_scene(robot, q, rng, [0.02])), law
+    )
     J = robot.jacobian(q)
     _, _, Vt = np.linalg.svd(J)
     N = Vt[6:]  # (1, 7): orthonormal rows, J N^T = 0
@@ -219,11 +225,11 @@ def test_relative_velocity_is_the_distance_rate(robots: dict[str, er.Robot]) -> 
                 ]
             )
             t = 0.0
-            prox = robot.proximity(q, obstacles, t)
+            prox = arm_geometry(robot).proximity(q, obstacles, t)
             rel = relative_velocity(robot, q, dq, prox)
             h = 1e-6
-            dp = robot.proximity(q + h * dq, obstacles, t + h)
-            dm = robot.proximity(q - h * dq, obstacles, t - h)
+            dp = arm_geometry(robot).proximity(q + h * dq, obstacles, t + h)
+            dm = arm_geometry(robot).proximity(q - h * dq, obstacles, t - h)
             fd = np.array(
                 [(a.distance - b.distance) / (2 * h) for a, b in zip(dp, dm, strict=True)]
             )

@@ -21,6 +21,7 @@ from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.control.ssm import CLEAR, ENTER, rows_of, scan, scan_kernel
 from elbowroom.scenario import load_scenario
 from elbowroom.scenario.run import run_scenario
+from elbowroom.scene.proximity import arm_geometry
 from elbowroom.sim.metrics import LIMIT_TOLERANCE
 from elbowroom.trajectory import TaskFromJoint
 
@@ -148,11 +149,11 @@ def test_scan_compiled_equals_plain_and_closing_speed_is_the_distance_rate() -> 
     p = ctl.geometry.query_placements(ctl._data.oMi, obs, 0.0)
     F = rows_of(p)
     h = 1e-6
-    d0 = robot.proximity(q, obs, 0.0)[0].distance
-    d1 = robot.proximity(q + dq * h, obs, 0.0)[0].distance
+    d0 = arm_geometry(robot).proximity(q, obs, 0.0)[0].distance
+    d1 = arm_geometry(robot).proximity(q + dq * h, obs, 0.0)[0].distance
     if d1 > d0:  # move the arm toward the ball
         dq = -dq
-        d1 = robot.proximity(q + dq * h, obs, 0.0)[0].distance
+        d1 = arm_geometry(robot).proximity(q + dq * h, obs, 0.0)[0].distance
     closing = -(d1 - d0) / h
     assert closing > 0.02
     # The verdict flips where d_0 = d_lim + v_c t_total: find v_c from the threshold.

@@ -49,7 +49,7 @@ def _rotation(rng: np.random.Generator) -> np.ndarray:
 
 
 def reference(robot: er.Robot, q: np.ndarray, obstacles: list[Obstacle], t: float) -> list[Any]:
-    A, B, r = robot.capsules_world(q)
+    A, B, r = arm_geometry(robot).capsules_world(q)
     caps = [Capsule(a, b, rr) for a, b, rr in zip(A, B, r, strict=True)]
     out = []
     for o in obstacles:
@@ -67,7 +67,7 @@ def test_proximity_matches_pairwise_distances(robot: er.Robot) -> None:
         obstacles = scene(rng)
         q = robot.random_configuration(rng)
         t = float(rng.uniform(0.0, 2.0))
-        got = robot.proximity(q, obstacles, t)
+        got = arm_geometry(robot).proximity(q, obstacles, t)
         ref = reference(robot, q, obstacles, t)
         assert len(got) == len(obstacles)
         for j, (g, (i, p, all_d)) in enumerate(zip(got, ref, strict=True)):
@@ -111,7 +111,7 @@ def test_distance_gradient_in_joint_space_is_normal_times_point_jacobian(robot: 
     while checked < 20:
         obstacles = scene(rng)[:7]  # the empty cloud has no gradient
         q = robot.random_configuration(rng)
-        base = robot.proximity(q, obstacles, 0.3)
+        base = arm_geometry(robot).proximity(q, obstacles, 0.3)
         pairs = arm_geometry(robot).pairs(q, obstacles, 0.3).distance
         for j, p in enumerate(base):
             d_sorted = np.sort(pairs[:, j])
@@ -122,8 +122,8 @@ def test_distance_gradient_in_joint_space_is_normal_times_point_jacobian(robot: 
             for i in range(robot.n):
                 e = np.zeros(robot.n)
                 e[i] = h
-                dp = robot.proximity(q + e, obstacles, 0.3)[j].distance
-                dm = robot.proximity(q - e, obstacles, 0.3)[j].distance
+                dp = arm_geometry(robot).proximity(q + e, obstacles, 0.3)[j].distance
+                dm = arm_geometry(robot).proximity(q - e, obstacles, 0.3)[j].distance
                 g[i] = (dp - dm) / (2 * h)
             assert np.abs(g - p.normal_obstacle_to_arm @ J).max() < 1e-6, (j, g)
         checked += 1
@@ -136,8 +136,8 @@ def test_large_point_cloud_is_exact(robots: dict[str, er.Robot]) -> None:
     cloud = PointCloud(pts)
     for _ in range(5):
         q = robot.random_configuration(rng)
-        (p,) = robot.proximity(q, [cloud])
-        A, B, r = robot.capsules_world(q)
+        (p,) = arm_geometry(robot).proximity(q, [cloud])
+        A, B, r = arm_geometry(robot).capsules_world(q)
         best = math.inf
         for a, b, rr in zip(A, B, r, strict=True):
             ab = b - a
@@ -193,7 +193,7 @@ def test_query_can_reuse_the_callers_kinematics(robots: dict[str, er.Robot]) -> 
 def test_sphere_on_a_capsule_axis_gets_a_valid_normal(robots: dict[str, er.Robot]) -> None:
     robot = robots["seed7"]
     q = np.zeros(7)  # the arm stands straight up along z
-    (p,) = robot.proximity(q, [Sphere([0.0, 0.0, 0.3], 0.02)])
+    (p,) = arm_geometry(robot).proximity(q, [Sphere([0.0, 0.0, 0.3], 0.02)])
     assert p.distance == pytest.approx(-0.07)
     assert abs(np.linalg.norm(p.normal) - 1.0) < 1e-12
     assert abs(p.normal[2]) < 1e-12  # orthogonal to the axis
@@ -257,7 +257,7 @@ def test_builtin_capsules_are_sensible(robots: dict[str, er.Robot]) -> None:
     rng = np.random.default_rng(1)
     for r in robots.values():
         q = r.random_configuration(rng)
-        A, B, _ = r.capsules_world(q)
+        A, B, _ = arm_geometry(r).capsules_world(q)
         joined = np.linalg.norm(A[1:] - B[:-1], axis=1)
         assert joined.max() < 1e-12, r.name
         np.testing.assert_allclose(B[-1], r.fk(q)[:3, 3], atol=1e-12)
@@ -268,12 +268,14 @@ def test_bad_input(robots: dict[str, er.Robot]) -> None:
     robot = robots["seed7"]
     obs = [Sphere([0.3, 0, 0.6], 0.05)]
     with pytest.raises(InputError, match="q"):
-        robot.proximity(np.zeros(6), obs)
+        arm_geometry(robot).proximity(np.zeros(6), obs)
     with pytest.raises(InputError, match="q"):
-        robot.proximity([0, 0, 0, np.nan, 0, 0, 0], obs)
+        arm_geometry(robot).proximity([0, 0, 0, np.nan, 0, 0, 0], obs)
     with pytest.raises(InputError, match=r"^t"):
-        robot.proximity(np.zeros(7), obs, t=float("nan"))
+        arm_geometry(robot).proximity(np.zeros(7), obs, t=float("nan"))
     with pytest.raises(InputError, match=r"obstacles\[0\]"):
-        robot.proximity(np.zeros(7), ["sphere"])  # type: ignore[list-item]
+        arm_geometry(robot).proximity(np.zeros(7), ["sphere"])  # type: ignore[list-item]
     # Lists and integer q are fine.
-    assert robot.proximity([0] * 7, obs)[0].distance == pytest.approx(0.3 - 0.045 - 0.05)
+    assert arm_geometry(robot).proximity([0] * 7, obs)[0].distance == pytest.approx(
+        0.3 - 0.045 - 0.05
+    )

@@ -24,6 +24,7 @@ from elbowroom.scenario import (
     scenario_path,
 )
 from elbowroom.scenario.build import build_runs, build_setup
+from elbowroom.scene.proximity import arm_geometry
 
 BUILTINS = (
     "seed",
@@ -59,7 +60,9 @@ def test_every_builtin_scenario_validates_and_builds(name: str) -> None:
         assert setup.loop.duration >= setup.reference.duration
         assert setup.robot.within_limits(setup.q0)
         if setup.obstacles:
-            d = min(p.distance for p in setup.robot.proximity(setup.q0, setup.obstacles))
+            d = min(
+                p.distance for p in arm_geometry(setup.robot).proximity(setup.q0, setup.obstacles)
+            )
             assert d > setup.control.avoidance.d_lim
 
 
@@ -80,7 +83,7 @@ def test_seed_is_the_seeds_experiment() -> None:
 
 def test_seed_initial_clearance_is_71_mm() -> None:
     setup = build_setup(load_scenario("seed").variant("A"))
-    (p,) = setup.robot.proximity(setup.q0, setup.obstacles, 0.0)
+    (p,) = arm_geometry(setup.robot).proximity(setup.q0, setup.obstacles, 0.0)
     assert p.distance == pytest.approx(0.071, abs=0.0005)  # measured 71.06 mm
     assert setup.robot.arm_angle(setup.q0) == pytest.approx(0.0, abs=1e-9)
 

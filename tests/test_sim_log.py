@@ -8,6 +8,7 @@ import pytest
 import elbowroom as er
 from elbowroom.geometry import Sphere
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle
+from elbowroom.scene.proximity import arm_geometry
 from elbowroom.sim.log import STATUS_CODES, SimLog
 
 
@@ -48,7 +49,7 @@ def test_finalize_computes_the_ground_truth() -> None:
     for i in range(T):
         np.testing.assert_allclose(log.x[i], robot.fk(log.q[i]), atol=1e-12)
         assert log.psi[i] == pytest.approx(robot.arm_angle(log.q[i]), abs=1e-12)
-        (p,) = robot.proximity(log.q[i], [ball], float(log.t[i]))
+        (p,) = arm_geometry(robot).proximity(log.q[i], [ball], float(log.t[i]))
         assert log.d[i, 0] == pytest.approx(p.distance, abs=1e-12)
     assert log.ee_error[0] == pytest.approx(0.005, abs=1e-12)
     assert log.ee_rot_error[0] == pytest.approx(0.0, abs=1e-7)

@@ -17,6 +17,7 @@ from elbowroom.geometry.shapes import Sphere
 from elbowroom.jit import compiled_kernels
 from elbowroom.jit import numba_imports as _numba_imports
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, obstacle_set
+from elbowroom.scene.proximity import arm_geometry
 
 needs_numba = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 
@@ -66,7 +67,7 @@ def _scene() -> tuple[Any, InverseDynamicsController, Any, np.ndarray]:
     end[:3, 3] += [0.1, -0.08, 0.05]
     ctl = InverseDynamicsController(robot, er.plan_line(start, end, 1.0))
     ctl.reset(q0)
-    a, b, _ = robot.capsules_world(q0)
+    a, b, _ = arm_geometry(robot).capsules_world(q0)
     mid = 0.5 * (a[len(a) // 2] + b[len(b) // 2])
     obs = obstacle_set(
         [

@@ -12,6 +12,7 @@ import pytest
 
 from elbowroom import Robot, load_robot
 from elbowroom.robot.urdf import to_urdf
+from elbowroom.scene.proximity import arm_geometry
 
 DATA = Path(__file__).parent / "data"
 ARM3 = DATA / "arm3.urdf"
@@ -169,7 +170,9 @@ def test_round_trip_capsules(round_trip):
     rng = np.random.default_rng(99)
     for _ in range(N_SAMPLES):
         q = robot.random_configuration(rng)
-        _assert_capsule_sets_equal(urdf.capsules_world(q), robot.capsules_world(q), 1e-12)
+        _assert_capsule_sets_equal(
+            arm_geometry(urdf).capsules_world(q), arm_geometry(robot).capsules_world(q), 1e-12
+        )
 
 
 # ------------------------------------------------------- hand-written URDF
@@ -254,7 +257,7 @@ def test_arm3_locked_fingers(locked, hand):
             robot.link_pose(q, link), hand.link_pose(link, qd), rtol=0, atol=1e-12
         )
     # The fingers' boxes ride on the locked fingers: their capsule midpoints move with them.
-    a, b, _ = robot.capsules_world(q)
+    a, b, _ = arm_geometry(robot).capsules_world(q)
     mids = 0.5 * (a + b)
     for finger in ("finger_left_link", "finger_right_link"):
         k = robot.link_names.index(finger)
@@ -307,7 +310,7 @@ def _match_shapes(robot: Robot, hand: HandURDF, q: np.ndarray) -> list[tuple[str
     (link, tag, capsule index) per shape.
     """
     qd = dict(zip(robot.joint_names, q, strict=True))
-    a, b, radius = robot.capsules_world(q)
+    a, b, radius = arm_geometry(robot).capsules_world(q)
     links = [robot.link_names[c.link] for c in robot.capsules]
     used: list[tuple[str, str, int]] = []
     taken: set[int] = set()
@@ -373,7 +376,7 @@ def test_arm3_capsules_from_collision_shapes(arm3, hand):
 def test_arm3_box_capsules_bound_their_boxes(arm3, hand):
     # robot/urdf.py: boxes become "their bounding capsule along the longest side".
     qd = dict(zip(arm3.joint_names, ARM3_Q, strict=True))
-    a, b, radius = arm3.capsules_world(ARM3_Q)
+    a, b, radius = arm_geometry(arm3).capsules_world(ARM3_Q)
     problems = []
     for link, tag, i in _match_shapes(arm3, hand, ARM3_Q):
         if tag != "box":

@@ -25,6 +25,7 @@ from elbowroom.control import ControlOptions, make_controller
 from elbowroom.geometry import PointCloud, Sphere
 from elbowroom.robot import Robot, load_robot
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
+from elbowroom.scene.proximity import arm_geometry
 from elbowroom.trajectory import Trajectory, plan_line
 
 __all__ = [
@@ -95,7 +96,7 @@ class Case:
 
 def _middle(robot: Robot, q0: np.ndarray) -> np.ndarray:
     """Middle point [m] of the arm's middle capsule at ``q0``."""
-    a, b, _ = robot.capsules_world(q0)
+    a, b, _ = arm_geometry(robot).capsules_world(q0)
     k = len(a) // 2
     mid: np.ndarray = 0.5 * (a[k] + b[k])
     return mid
@@ -103,7 +104,7 @@ def _middle(robot: Robot, q0: np.ndarray) -> np.ndarray:
 
 def _clearance(robot: Robot, q0: np.ndarray, center: np.ndarray, radius: float) -> float:
     """Signed distance [m] from the arm at ``q0`` to a sphere."""
-    return float(robot.proximity(q0, [Sphere(center, radius)])[0].distance)
+    return float(arm_geometry(robot).proximity(q0, [Sphere(center, radius)])[0].distance)
 
 
 def _sphere_at_clearance(
@@ -142,7 +143,7 @@ def sphere_specs(robot: Robot, q0: np.ndarray, count: int, seed: int = 7) -> lis
         SphereSpec(mid + np.array([0.0, 0.2, 0.0]), SPHERE_RADIUS, np.array([0.003, 0.0, 0.0])),
     ]
     out = fixed[:count]
-    a, b, radius = robot.capsules_world(q0)
+    a, b, radius = arm_geometry(robot).capsules_world(q0)
     rng = np.random.default_rng(seed)
     while len(out) < count:
         i = int(rng.integers(len(a)))

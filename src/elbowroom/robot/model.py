@@ -9,18 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
 
 from elbowroom.errors import InputError, UnknownNameError
 from elbowroom.robot.parts import LinkCapsule, RobotParts
-
-if TYPE_CHECKING:
-    from elbowroom.geometry.shapes import Shape
-    from elbowroom.scene.obstacles import Obstacle, ObstacleSet
-    from elbowroom.scene.proximity import ObstacleProximity
 
 Task = Literal["pose", "position"]
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -265,39 +260,6 @@ class Robot:
         pin.forwardKinematics(self.model, self._data, q, dq, np.zeros(self.n))
         a = pin.getFrameClassicalAcceleration(self.model, self._data, self._ee, _LWA)
         return a.vector[self._task_rows(task)].copy()
-
-    def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World endpoints and radii of the link capsules: ``a`` (k, 3), ``b`` (k, 3), ``radius`` (k,)."""
-        q = self.check_q(q)
-        pin.forwardKinematics(self.model, self._data, q)
-        a = np.empty((len(self.capsules), 3))
-        b = np.empty((len(self.capsules), 3))
-        for i, c in enumerate(self.capsules):
-            M = self._data.oMi[c.joint]
-            a[i] = M.act(c.a)
-            b[i] = M.act(c.b)
-        return a, b, np.array([c.radius for c in self.capsules])
-
-    def proximity(
-        self,
-        q: Any,
-        obstacles: ObstacleSet | Sequence[Obstacle | Shape],
-        t: float = 0.0,
-    ) -> tuple[ObstacleProximity, ...]:
-        """The arm's closest approach to each obstacle at ``q`` and time ``t`` [s] (SPEC §4).
-
-        ``obstacles``: :class:`~elbowroom.scene.obstacles.Obstacle` s or bare shapes
-        (static), or an :class:`~elbowroom.scene.obstacles.ObstacleSet` built once
-        (faster). Returns one :class:`~elbowroom.scene.proximity.ObstacleProximity`
-        per obstacle: signed ``distance`` [m] over all link capsules,
-        ``point_arm`` and ``point_obstacle`` (3,) [m], ``normal_obstacle_to_arm``
-        (3,), the ``link`` and ``capsule`` index, and the obstacle's velocity.
-        An empty point cloud gives ``distance = inf``. See
-        :class:`~elbowroom.scene.proximity.ArmGeometry` for batched arrays and pair tables.
-        """
-        from elbowroom.scene.proximity import arm_geometry
-
-        return arm_geometry(self).proximity(q, obstacles, t)
 
     # ----------------------------------------------------------------- arm angle
     def srs_points(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
