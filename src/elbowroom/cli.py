@@ -18,6 +18,7 @@ from rich.console import Console
 
 from elbowroom.errors import ElbowroomError
 from elbowroom.robot.model import Robot
+from elbowroom.sim.plants import PLANTS
 
 app = typer.Typer(
     name="elbowroom",
@@ -226,7 +227,8 @@ def run(
         Path | None, typer.Option("--out", help="Output folder (default: a new one under ./runs/).")
     ] = None,
     plant: Annotated[
-        str | None, typer.Option("--plant", help="mujoco or ideal (default: the scenario's).")
+        str | None,
+        typer.Option("--plant", help=f"{', '.join(PLANTS)} (default: the scenario's)."),
     ] = None,
     set_: Annotated[
         list[str] | None,
@@ -242,7 +244,6 @@ def run(
     """
     from elbowroom.scenario import load_scenario
     from elbowroom.scenario.run import new_run_dir, run_scenario
-    from elbowroom.sim.plants import PLANTS
 
     if plant is not None and plant not in PLANTS:
         from elbowroom.errors import InputError

@@ -80,10 +80,24 @@ class Setup:
     controller_options: dict[str, Any] = field(default_factory=dict)
 
     def make_plant(self, plant: str | None = None) -> Any:
-        """A fresh plant (by default the scenario's) with this setup's options."""
-        from elbowroom.sim.plants import make_plant
+        """A fresh plant (by default the scenario's) with this setup's options.
+
+        Raises:
+            InputError: the plant does not take what the controller commands
+                (torques or joint velocities).
+        """
+        from elbowroom.sim.plants import PLANTS, make_plant
 
         name = plant or self.plant
+        kind, controller = PLANTS.get(name), CONTROLLER_KINDS.get(self.controller)
+        if kind is not None and controller is not None and controller.mode not in kind.modes:
+            raise InputError(
+                "sim.plant",
+                name,
+                f"the {name} plant takes {' or '.join(kind.modes)} commands and the "
+                f"{self.controller!r} controller commands {controller.mode}s; choose another "
+                "plant or controller",
+            )
         options = dict(self.plant_options)
         if name != self.plant and self.scenario.sim.integrator is None:
             options.pop("integrator", None)

@@ -199,7 +199,8 @@ def run_scenario(
         scenario: a :class:`~elbowroom.scenario.Scenario`, or a built-in name or path
             (loaded with ``overrides``).
         out_dir: output folder (created).
-        plant: ``"mujoco"`` or ``"ideal"`` instead of the scenario's ``sim.plant``.
+        plant: a plant of :data:`~elbowroom.sim.plants.PLANTS` instead of the scenario's
+            ``sim.plant``.
         controller_factory: builds the controller of each run (default: the registry).
         progress: progress bar (``None``: on a terminal, for runs of 3 s or more).
         figures: also write the figures, the 3D replay and the report (what

@@ -29,12 +29,14 @@ class PlantKind:
         module, cls: where the class lives.
         integrators: the integrators it accepts, the default first.
         summary: one line for help texts.
+        modes: the commands it takes: ``"torque"`` and/or ``"velocity"``.
     """
 
     module: str
     cls: str
     integrators: tuple[str, ...]
     summary: str
+    modes: tuple[str, ...] = ("torque", "velocity")
 
 
 #: Plant names accepted by :func:`make_plant`, scenario files and ``--plant``.
@@ -51,6 +53,13 @@ PLANTS: dict[str, PlantKind] = {
         ("RK4", "Euler"),
         "Pinocchio's forward dynamics of the controller's own model",
     ),
+    "kinematic": PlantKind(
+        "elbowroom.sim.kinematic",
+        "KinematicPlant",
+        ("exact",),
+        "joints that follow a velocity command exactly (velocity-level controllers)",
+        modes=("velocity",),
+    ),
 }
 
 
@@ -58,8 +67,9 @@ def make_plant(
     name: str, robot: Robot, obstacles: Sequence[Obstacle] = (), **options: Any
 ) -> Plant:
     """A plant by name (:data:`PLANTS`): ``"mujoco"``
-    (:class:`~elbowroom.sim.mjplant.MujocoPlant`) or ``"ideal"``
-    (:class:`~elbowroom.sim.ideal.IdealPlant`); ``options`` go to its constructor
+    (:class:`~elbowroom.sim.mjplant.MujocoPlant`), ``"ideal"``
+    (:class:`~elbowroom.sim.ideal.IdealPlant`) or ``"kinematic"``
+    (:class:`~elbowroom.sim.kinematic.KinematicPlant`); ``options`` go to its constructor
     (``integrator``, ``substeps``, ``friction``, ``payload``, ``servo_hz``, ``servo_damping``)."""
     kind = PLANTS.get(name)
     if kind is None:
