@@ -64,9 +64,9 @@ def test_obstacle_set_groups_and_offsets() -> None:
     s = ObstacleSet(obs)
     assert len(s) == 6
     assert s.spheres.tolist() == [0, 2, 5]
-    assert s.boxes.tolist() == [1]
-    assert s.capsules.tolist() == [3]
-    assert s.clouds.tolist() == [4]
+    assert s.indices(Box).tolist() == [1]
+    assert s.indices(Capsule).tolist() == [3]
+    assert s.indices(PointCloud).tolist() == [4]
     off, vel = s.offsets(0.25)
     np.testing.assert_allclose(off[1], [0, 0, 0.25])
     np.testing.assert_allclose(vel[1], [0, 0, 1])

@@ -15,18 +15,27 @@ normal from the obstacle toward the capsule, each (k, m, 3).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from elbowroom.geometry.closest import perpendicular, segment_box, vecdot
+from elbowroom.geometry.closest import (
+    capsules_distance,
+    core_normal,
+    perpendicular,
+    segment_box,
+    vecdot,
+)
 from elbowroom.geometry.cloud import DEFAULT_SPACING, segments_to_cloud
 from elbowroom.geometry.compiled import (
     _build_batch_sphere_kernel,
     _numba_imports,
     batch_sphere_kernel,
 )
-from elbowroom.geometry.distance import capsules_distance, core_normal
-from elbowroom.geometry.shapes import PointCloud
+from elbowroom.geometry.shape import Table
+
+if TYPE_CHECKING:
+    from elbowroom.geometry.shapes import PointCloud
 
 __all__ = [
     "capsules_vs_boxes_table",
@@ -37,8 +46,6 @@ __all__ = [
     "capsules_vs_spheres_table",
     "inverse_lengths2",
 ]
-
-Table = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def inverse_lengths2(A: np.ndarray, B: np.ndarray) -> np.ndarray:

@@ -21,6 +21,8 @@ import numpy as np
 
 __all__ = [
     "EPS_LEN2",
+    "capsules_distance",
+    "core_normal",
     "cross",
     "dot",
     "perpendicular",
@@ -269,3 +271,46 @@ def _segment_box_penetration(
     rows = np.arange(M)
     sign = np.where(push_plus[rows, k] <= push_minus[rows, k], 1.0, -1.0)
     return np.maximum(depth[rows, k], 0.0), axes[rows, k] * sign[:, None]
+
+
+def core_normal(
+    c1: np.ndarray, c2: np.ndarray, d1: np.ndarray, d2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normal from core point ``c2`` toward ``c1`` and the core distance, rows (..., 3).
+
+    ``d1``, ``d2`` are the segments' directions (zero for points). Where the
+    cores touch (distance 0, e.g. crossing segments) the normal is the common
+    perpendicular ``d1 x d2``, else a vector orthogonal to the segment(s).
+    """
+    diff = c1 - c2
+    dist = np.sqrt(dot(diff, diff))
+    ok = dist > 1e-12
+    if np.all(ok):
+        return diff / dist[..., None], dist
+    w = cross(d1, d2)
+    wn = np.sqrt(dot(w, w))
+    l1 = dot(d1, d1)
+    base = np.where((l1 > EPS_LEN2)[..., None], d1, d2)
+    fallback = np.where(
+        (wn > 1e-9 * np.sqrt(l1 * dot(d2, d2)) + 1e-300)[..., None],
+        w / np.where(wn > 0.0, wn, 1.0)[..., None],
+        perpendicular(base),
+    )
+    n = np.where(ok[..., None], diff / np.where(ok, dist, 1.0)[..., None], fallback)
+    return n, dist
+
+
+def capsules_distance(
+    a1: np.ndarray, b1: np.ndarray, r1: Any, a2: np.ndarray, b2: np.ndarray, r2: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance between capsules (broadcast over leading axes).
+
+    ``d = |c1 - c2| - r1 - r2`` with ``c1, c2`` the closest points of the two
+    segments. Returns ``distance`` (...), ``point_1`` and ``point_2`` on the
+    surfaces (..., 3), and the unit normal from capsule 2 toward capsule 1 (..., 3).
+    """
+    _, _, c1, c2 = segment_segment(a1, b1, a2, b2)
+    n, dc = core_normal(c1, c2, b1 - a1, b2 - a2)
+    r1 = np.asarray(r1, dtype=float)
+    r2 = np.asarray(r2, dtype=float)
+    return dc - r1 - r2, c1 - r1[..., None] * n, c2 + r2[..., None] * n, n

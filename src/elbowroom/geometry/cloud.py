@@ -28,12 +28,15 @@ from __future__ import annotations
 
 import itertools
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from elbowroom.geometry.closest import dot, point_segment
 from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, cloud_kernel
-from elbowroom.geometry.shapes import PointCloud
+
+if TYPE_CHECKING:
+    from elbowroom.geometry.shapes import PointCloud
 
 __all__ = ["DEFAULT_SPACING", "capsules_to_cloud_min", "point_to_cloud", "segments_to_cloud"]
 

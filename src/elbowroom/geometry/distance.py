@@ -16,6 +16,12 @@ segment-box by exact convex minimization or the separating-axis theorem
 (:func:`~elbowroom.geometry.closest.segment_box`); box-box by ``coal``'s GJK/EPA;
 point clouds through their k-d tree (:mod:`elbowroom.geometry.cloud`). An empty
 point cloud is at ``+inf`` with NaN points and normal.
+
+Dispatch: a table of the closed forms keyed by the two shapes' classes (either
+order); any other pair of convex shapes falls back on their support functions
+(GJK, :mod:`elbowroom.geometry.convex`), a sphere or capsule entering as its core
+point or segment grown by its radius; a convex shape and a point cloud, as the
+least distance from the cloud's points.
 """
 
 from __future__ import annotations
@@ -29,15 +35,15 @@ import numpy as np
 from elbowroom.errors import InputError
 from elbowroom.geometry.closest import (
     EPS_LEN2,
-    cross,
-    dot,
-    perpendicular,
+    capsules_distance,
+    core_normal,
     point_box,
     segment_box,
-    segment_segment,
 )
 from elbowroom.geometry.cloud import point_to_cloud, segments_to_cloud
-from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Shape, Sphere
+from elbowroom.geometry.convex import convex_distance, segment_support
+from elbowroom.geometry.shape import Shape
+from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
 
 __all__ = ["Proximity", "capsules_distance", "core_normal", "distance"]
 
@@ -63,59 +69,10 @@ def _nothing() -> Proximity:
     return Proximity(float("inf"), _NAN3.copy(), _NAN3.copy(), _NAN3.copy())
 
 
-def core_normal(
-    c1: np.ndarray, c2: np.ndarray, d1: np.ndarray, d2: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unit normal from core point ``c2`` toward ``c1`` and the core distance, rows (..., 3).
-
-    ``d1``, ``d2`` are the segments' directions (zero for points). Where the
-    cores touch (distance 0, e.g. crossing segments) the normal is the common
-    perpendicular ``d1 x d2``, else a vector orthogonal to the segment(s).
-    """
-    diff = c1 - c2
-    dist = np.sqrt(dot(diff, diff))
-    ok = dist > 1e-12
-    if np.all(ok):
-        return diff / dist[..., None], dist
-    w = cross(d1, d2)
-    wn = np.sqrt(dot(w, w))
-    l1 = dot(d1, d1)
-    base = np.where((l1 > EPS_LEN2)[..., None], d1, d2)
-    fallback = np.where(
-        (wn > 1e-9 * np.sqrt(l1 * dot(d2, d2)) + 1e-300)[..., None],
-        w / np.where(wn > 0.0, wn, 1.0)[..., None],
-        perpendicular(base),
-    )
-    n = np.where(ok[..., None], diff / np.where(ok, dist, 1.0)[..., None], fallback)
-    return n, dist
-
-
-def capsules_distance(
-    a1: np.ndarray, b1: np.ndarray, r1: Any, a2: np.ndarray, b2: np.ndarray, r2: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Signed distance between capsules (broadcast over leading axes).
-
-    ``d = |c1 - c2| - r1 - r2`` with ``c1, c2`` the closest points of the two
-    segments. Returns ``distance`` (...), ``point_1`` and ``point_2`` on the
-    surfaces (..., 3), and the unit normal from capsule 2 toward capsule 1 (..., 3).
-    """
-    _, _, c1, c2 = segment_segment(a1, b1, a2, b2)
-    n, dc = core_normal(c1, c2, b1 - a1, b2 - a2)
-    r1 = np.asarray(r1, dtype=float)
-    r2 = np.asarray(r2, dtype=float)
-    return dc - r1 - r2, c1 - r1[..., None] * n, c2 + r2[..., None] * n, n
-
-
-def _core(shape: Sphere | Capsule) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(shape, Sphere):
-        return shape.center, shape.center
-    return shape.a, shape.b
-
-
 def _round_round(a: Sphere | Capsule, b: Sphere | Capsule) -> Proximity:
     """One pair in plain floats: the same closed form as :func:`segment_segment`, ~10x faster here."""
-    a1, b1 = _core(a)
-    a2, b2 = _core(b)
+    a1, b1 = a.core
+    a2, b2 = b.core
     p1 = a1.tolist()
     p2 = a2.tolist()
     d1 = (b1 - a1).tolist()
@@ -155,7 +112,7 @@ def _round_round(a: Sphere | Capsule, b: Sphere | Capsule) -> Proximity:
 
 def _round_box(a: Sphere | Capsule, box: Box) -> Proximity:
     R, c = box.R, box.center
-    a1, b1 = _core(a)
+    a1, b1 = a.core
     la = ((a1 - c) @ R)[None]
     lb = ((b1 - c) @ R)[None]
     d, ps, pbx, n = segment_box(la, lb, box.half_extents)
@@ -183,18 +140,22 @@ def _box_box(a: Box, b: Box) -> Proximity:
     return Proximity(float(d), pa, pb, n)
 
 
-def _round_cloud(a: Sphere | Capsule, cloud: PointCloud) -> Proximity:
+def _sphere_cloud(a: Sphere, cloud: PointCloud) -> Proximity:
     if len(cloud) == 0:
         return _nothing()
-    a1, b1 = _core(a)
-    if isinstance(a, Sphere):
-        _, near = cloud.tree.query(a1)
-        foot = a1
-        p = cloud.points[int(near)]
-    else:
-        _, idx, feet = segments_to_cloud(a1[None], b1[None], cloud)
-        foot = feet[0]
-        p = cloud.points[idx[0]]
+    _, near = cloud.tree.query(a.center)
+    return _foot_cloud(a, a.center, cloud.points[int(near)])
+
+
+def _capsule_cloud(a: Capsule, cloud: PointCloud) -> Proximity:
+    if len(cloud) == 0:
+        return _nothing()
+    _, idx, feet = segments_to_cloud(a.a[None], a.b[None], cloud)
+    return _foot_cloud(a, feet[0], cloud.points[idx[0]])
+
+
+def _foot_cloud(a: Sphere | Capsule, foot: np.ndarray, p: np.ndarray) -> Proximity:
+    a1, b1 = a.core
     n, dc = core_normal(foot, p, b1 - a1, np.zeros(3))
     return Proximity(float(dc) - a.radius, foot - a.radius * n, p.copy(), n)
 
@@ -234,8 +195,8 @@ _PAIRS: dict[tuple[type, type], _Pair] = {
     (Sphere, Box): _round_box,
     (Capsule, Box): _round_box,
     (Box, Box): _box_box,
-    (Sphere, PointCloud): _round_cloud,
-    (Capsule, PointCloud): _round_cloud,
+    (Sphere, PointCloud): _sphere_cloud,
+    (Capsule, PointCloud): _capsule_cloud,
     (Box, PointCloud): _box_cloud,
     (PointCloud, PointCloud): _cloud_cloud,
 }
@@ -259,8 +220,45 @@ def distance(shape_a: Shape, shape_b: Shape) -> Proximity:
     fn = _PAIRS.get((type(shape_b), type(shape_a)))
     if fn is not None:
         return fn(shape_b, shape_a).swapped()
-    bad, which = (shape_a, "shape_a") if type(shape_a) not in _SHAPES else (shape_b, "shape_b")
-    raise InputError(which, bad, "expected a Sphere, Capsule, Box or PointCloud")
+    for shape, which in ((shape_a, "shape_a"), (shape_b, "shape_b")):
+        if not isinstance(shape, Shape):
+            raise InputError(
+                which, shape, "expected a shape (Sphere, Capsule, Box, PointCloud, ...)"
+            )
+    if shape_a.measured_points() is not None:
+        return _convex_cloud(shape_b, shape_a).swapped()
+    if shape_b.measured_points() is not None:
+        return _convex_cloud(shape_a, shape_b)
+    return _convex_convex(shape_a, shape_b)
 
 
-_SHAPES = (Sphere, Capsule, Box, PointCloud)
+def _convex_parts(shape: Shape) -> tuple[Callable[[np.ndarray], np.ndarray], float]:
+    """A support function and the radius to grow it by: a sphere or capsule is its core."""
+    if not shape.convex:
+        raise InputError(shape.kind, shape, "has no distance to other shapes (not convex)")
+    core = getattr(shape, "core", None)
+    if core is not None:
+        return segment_support(*core), float(getattr(shape, "radius", 0.0))
+    return shape.support, 0.0
+
+
+def _convex_convex(a: Shape, b: Shape) -> Proximity:
+    """Any two convex shapes by GJK, spheres and capsules grown from their cores."""
+    sa, ra = _convex_parts(a)
+    sb, rb = _convex_parts(b)
+    d, pa, pb, n = convex_distance(sa, sb, a.position - b.position)
+    return Proximity(d - ra - rb, pa - ra * n, pb + rb * n, n)
+
+
+def _convex_cloud(a: Shape, cloud: Shape) -> Proximity:
+    """A convex shape and a point cloud: the least distance over the cloud's points."""
+    pts = cloud.measured_points()
+    if pts is None or len(pts) == 0:
+        return _nothing()
+    best: Proximity | None = None
+    for p in pts:
+        r = _convex_convex(a, Sphere(p, 0.0))
+        if best is None or r.distance < best.distance:
+            best = r
+    assert best is not None
+    return best

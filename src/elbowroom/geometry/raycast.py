@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from elbowroom.geometry.shapes import Box, Capsule, Sphere
-
-__all__ = ["T_MIN", "ray_box", "ray_capsule", "ray_shape", "ray_sphere"]
+__all__ = ["T_MIN", "ray_box", "ray_capsule", "ray_sphere"]
 
 T_MIN = 1e-9
 """Hits closer than this [m] to the origin are ignored."""
@@ -103,12 +101,3 @@ def ray_box(
     t_far = np.minimum(np.minimum(hi[:, 0], hi[:, 1]), hi[:, 2])
     t = np.where(t_near > T_MIN, t_near, t_far)
     return np.where((t_near <= t_far) & (t > T_MIN), t, np.inf)
-
-
-def ray_shape(o: np.ndarray, D: np.ndarray, shape: Sphere | Capsule | Box) -> np.ndarray:
-    """First hit (P,) with a sphere, capsule or box."""
-    if isinstance(shape, Sphere):
-        return ray_sphere(o, D, shape.center, shape.radius)
-    if isinstance(shape, Capsule):
-        return ray_capsule(o, D, shape.a, shape.b, shape.radius)
-    return ray_box(o, D, shape.center, shape.R, shape.half_extents)

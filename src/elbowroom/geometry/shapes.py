@@ -1,6 +1,8 @@
-"""Obstacle and link shapes: spheres, capsules, oriented boxes and point clouds.
+"""The shapes: spheres, capsules, oriented boxes and point clouds, each answering the shape contract.
 
-Every shape is a frozen dataclass validated at construction (an
+Every shape is a :class:`~elbowroom.geometry.shape.Shape` (the contract: what the
+camera, the proximity queries, the MuJoCo scene and the replay ask of a shape)
+and a frozen dataclass validated at construction (an
 :class:`~elbowroom.errors.InputError` names the field, the value and the fix).
 Coordinates are in metres in the world frame; arrays are copied and made
 read-only, so a shape never changes after it is built.
@@ -20,73 +22,51 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from elbowroom.errors import InputError
+from elbowroom.geometry.batch import (
+    capsules_vs_boxes_table,
+    capsules_vs_capsules_table,
+    capsules_vs_cloud_table,
+    capsules_vs_spheres,
+    capsules_vs_spheres_table,
+)
+from elbowroom.geometry.closest import core_normal
+from elbowroom.geometry.cloud import capsules_to_cloud_min
+from elbowroom.geometry.raycast import ray_box, ray_capsule, ray_sphere
+from elbowroom.geometry.shape import (
+    ArmCapsules,
+    MjGeom,
+    Nearest,
+    Shape,
+    Table,
+    nonnegative,
+    rotation_matrix,
+    vec3,
+)
 
-__all__ = ["Box", "Capsule", "PointCloud", "Shape", "Sphere"]
+__all__ = [
+    "Box",
+    "Capsule",
+    "PointCloud",
+    "Shape",
+    "Sphere",
+    "nonnegative",
+    "rotation_matrix",
+    "vec3",
+]
 
 
-def vec3(value: Any, field_name: str, what: str = "3 finite coordinates [m]") -> np.ndarray:
-    """``value`` as a read-only float array of shape ``(3,)``; InputError if it is not finite."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field_name, value, f"expected {what}") from None
-    if arr.shape != (3,):
-        raise InputError(field_name, value, f"expected {what}, shape (3,)")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(field_name, value, f"expected {what} (no NaN or inf)")
-    arr.flags.writeable = False
-    return arr
-
-
-def nonnegative(value: Any, field_name: str, unit: str = "m") -> float:
-    """``value`` as a finite float >= 0; InputError otherwise."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(field_name, value, f"expected a number >= 0 [{unit}]") from None
-    if not math.isfinite(x) or x < 0.0:
-        raise InputError(field_name, value, f"must be a finite number >= 0 [{unit}]")
-    return x
-
-
-def rotation_matrix(value: Any, field_name: str) -> np.ndarray:
-    """``value`` as a read-only proper rotation matrix (3, 3); InputError otherwise.
-
-    Accepts orthonormal matrices within 1e-6 and re-orthonormalizes them (SVD)
-    so downstream code can rely on ``R^T R = I`` to machine precision.
-    """
-    try:
-        R = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field_name, value, "expected a (3, 3) rotation matrix") from None
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise InputError(field_name, value, "expected a finite (3, 3) rotation matrix")
-    err = float(np.abs(R.T @ R - np.eye(3)).max())
-    c0, c1, c2 = R[:, 0], R[:, 1], R[:, 2]
-    det = float(
-        c0
-        @ np.array(
-            [
-                c1[1] * c2[2] - c1[2] * c2[1],
-                c1[2] * c2[0] - c1[0] * c2[2],
-                c1[0] * c2[1] - c1[1] * c2[0],
-            ]
-        )
-    )
-    if err > 1e-6 or det <= 0.0:
-        raise InputError(
-            field_name, value, "expected a proper rotation (R^T R = I within 1e-6, det R = +1)"
-        )
-    if err > 1e-13:  # nearest rotation, so that R^T R = I to machine precision
-        U, _, Vt = np.linalg.svd(R)
-        R = U @ Vt
-    R.flags.writeable = False
-    return R
+def _unit(u: np.ndarray) -> np.ndarray:
+    """``u / |u|``, or zeros for a zero ``u``."""
+    n = math.sqrt(float(u @ u))
+    return u / n if n > 0.0 else np.zeros(3)
 
 
 @dataclass(frozen=True, eq=False, init=False)
-class Sphere:
+class Sphere(Shape):
     """A ball: ``center`` (3,) [m] and ``radius`` >= 0 [m] (0 is a point)."""
+
+    kind = "sphere"
+    convex = True
 
     center: np.ndarray
     radius: float
@@ -109,16 +89,62 @@ class Sphere:
         """The same sphere moved by ``offset`` (3,) [m]."""
         return Sphere(self.center + np.asarray(offset, dtype=float), self.radius)
 
+    @property
+    def core(self) -> tuple[np.ndarray, np.ndarray]:
+        """The point the ball is grown from, as a zero-length segment ``(center, center)``."""
+        return self.center, self.center
+
+    def bounds(self) -> np.ndarray:
+        """``[center - r, center + r]`` (2, 3) [m]."""
+        return np.array([self.center - self.radius, self.center + self.radius])
+
+    def support(self, direction: np.ndarray) -> np.ndarray:
+        """``center + r u / |u|``."""
+        return self.center + self.radius * _unit(direction)
+
+    @classmethod
+    def pack(cls, shapes: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (m, 3) [m] and radii (m,) [m]."""
+        centers = np.array([s.center for s in shapes]).reshape(-1, 3)
+        return centers, np.array([s.radius for s in shapes], dtype=float)
+
+    @classmethod
+    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
+        """Closed form (:func:`~elbowroom.geometry.batch.capsules_vs_spheres_table`)."""
+        centers, radii = packed
+        return capsules_vs_spheres_table(arm.a, arm.b, arm.radius, centers + offsets, radii)
+
+    @classmethod
+    def capsules_nearest(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Nearest:
+        """The batched kernel (:func:`~elbowroom.geometry.batch.capsules_vs_spheres`)."""
+        centers, radii = packed
+        return capsules_vs_spheres(arm.a, arm.b, arm.radius, centers + offsets, radii, arm.inv_len2)
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """:func:`~elbowroom.geometry.raycast.ray_sphere`."""
+        return ray_sphere(o, D, self.center, self.radius)
+
+    def mujoco_geom(self) -> MjGeom:
+        """A MuJoCo sphere."""
+        return MjGeom("sphere", (self.radius, 0.0, 0.0))
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """``sphere``: ``center``, ``radius``."""
+        return {"kind": "sphere", "center": self.center.tolist(), "radius": float(self.radius)}
+
     def __repr__(self) -> str:
         return f"Sphere(center={self.center.tolist()}, radius={self.radius})"
 
 
 @dataclass(frozen=True, eq=False, init=False)
-class Capsule:
+class Capsule(Shape):
     """Points within ``radius`` [m] of the segment ``a -> b`` (each (3,) [m]).
 
     ``a == b`` is allowed (a sphere); ``radius = 0`` is a bare segment.
     """
+
+    kind = "capsule"
+    convex = True
 
     a: np.ndarray
     b: np.ndarray
@@ -153,12 +179,61 @@ class Capsule:
         off = np.asarray(offset, dtype=float)
         return Capsule(self.a + off, self.b + off, self.radius)
 
+    @property
+    def core(self) -> tuple[np.ndarray, np.ndarray]:
+        """The segment ``(a, b)`` the capsule is grown from."""
+        return self.a, self.b
+
+    def bounds(self) -> np.ndarray:
+        """``[min(a, b) - r, max(a, b) + r]`` (2, 3) [m]."""
+        r = self.radius
+        return np.array([np.minimum(self.a, self.b) - r, np.maximum(self.a, self.b) + r])
+
+    def support(self, direction: np.ndarray) -> np.ndarray:
+        """The end farther along ``u`` plus ``r u / |u|``."""
+        end = self.a if float(direction @ self.a) >= float(direction @ self.b) else self.b
+        return end + self.radius * _unit(direction)
+
+    @classmethod
+    def pack(cls, shapes: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ends ``a``, ``b`` (m, 3) [m] and radii (m,) [m]."""
+        a = np.array([s.a for s in shapes]).reshape(-1, 3)
+        b = np.array([s.b for s in shapes]).reshape(-1, 3)
+        return a, b, np.array([s.radius for s in shapes], dtype=float)
+
+    @classmethod
+    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
+        """Closed form (:func:`~elbowroom.geometry.batch.capsules_vs_capsules_table`)."""
+        a, b, r = packed
+        return capsules_vs_capsules_table(arm.a, arm.b, arm.radius, a + offsets, b + offsets, r)
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """:func:`~elbowroom.geometry.raycast.ray_capsule`."""
+        return ray_capsule(o, D, self.a, self.b, self.radius)
+
+    def mujoco_geom(self) -> MjGeom:
+        """A MuJoCo capsule from ``a`` to ``b`` (a sphere when they coincide)."""
+        if self.length < 1e-12:
+            return MjGeom("sphere", (self.radius, 0.0, 0.0))
+        mid = self.position
+        ends = np.concatenate([self.a - mid, self.b - mid])
+        return MjGeom("capsule", (max(self.radius, 1e-6), 0.0, 0.0), tuple(float(x) for x in ends))
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """``capsule``: ``a``, ``b``, ``radius``."""
+        return {
+            "kind": "capsule",
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+            "radius": float(self.radius),
+        }
+
     def __repr__(self) -> str:
         return f"Capsule(a={self.a.tolist()}, b={self.b.tolist()}, radius={self.radius})"
 
 
 @dataclass(frozen=True, eq=False, init=False)
-class Box:
+class Box(Shape):
     """An oriented box: ``center`` (3,) [m], ``half_extents`` (3,) > 0 [m], ``rotation`` (3, 3).
 
     ``rotation`` maps box-frame coordinates to the world (columns are the box's
@@ -169,6 +244,9 @@ class Box:
     center: np.ndarray
     half_extents: np.ndarray
     rotation: np.ndarray | None = None
+
+    kind = "box"
+    convex = True
 
     def __init__(
         self, center: ArrayLike, half_extents: ArrayLike, rotation: ArrayLike | None = None
@@ -213,6 +291,46 @@ class Box:
         signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
         return self.center + (signs * self.half_extents) @ self.R.T
 
+    def bounds(self) -> np.ndarray:
+        """The least and greatest corner coordinates (2, 3) [m]."""
+        c = self.corners()
+        return np.array([c.min(axis=0), c.max(axis=0)])
+
+    def support(self, direction: np.ndarray) -> np.ndarray:
+        """The corner farthest along ``u``."""
+        local = direction @ self.R
+        return self.center + self.R @ np.where(local >= 0.0, self.half_extents, -self.half_extents)
+
+    @classmethod
+    def pack(cls, shapes: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Centres (m, 3) [m], rotations (m, 3, 3) and half extents (m, 3) [m]."""
+        centers = np.array([s.center for s in shapes]).reshape(-1, 3)
+        rotations = np.array([s.R for s in shapes]).reshape(-1, 3, 3)
+        return centers, rotations, np.array([s.half_extents for s in shapes]).reshape(-1, 3)
+
+    @classmethod
+    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
+        """Exact (:func:`~elbowroom.geometry.batch.capsules_vs_boxes_table`)."""
+        centers, rotations, half = packed
+        return capsules_vs_boxes_table(arm.a, arm.b, arm.radius, centers + offsets, rotations, half)
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """:func:`~elbowroom.geometry.raycast.ray_box`."""
+        return ray_box(o, D, self.center, self.R, self.half_extents)
+
+    def mujoco_geom(self) -> MjGeom:
+        """A MuJoCo box, oriented."""
+        return MjGeom("box", tuple(float(x) for x in self.half_extents), rotation=self.R)  # type: ignore[arg-type]
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """``box``: ``center``, ``half`` (extents), ``R``."""
+        return {
+            "kind": "box",
+            "center": self.center.tolist(),
+            "half": self.half_extents.tolist(),
+            "R": self.R.tolist(),
+        }
+
     def __repr__(self) -> str:
         return (
             f"Box(center={self.center.tolist()}, half_extents={self.half_extents.tolist()}, "
@@ -221,7 +339,7 @@ class Box:
 
 
 @dataclass(frozen=True, eq=False, init=False)
-class PointCloud:
+class PointCloud(Shape):
     """A set of surface points (N, 3) [m], e.g. what a depth camera saw.
 
     ``N = 0`` is valid: nothing seen, every distance to it is ``+inf``. A
@@ -229,6 +347,8 @@ class PointCloud:
     distance query and kept, so build one ``PointCloud`` per sensor frame and
     query it many times.
     """
+
+    kind = "cloud"
 
     points: np.ndarray
     _tree: Any = field(default=None, init=False, repr=False, compare=False)
@@ -284,9 +404,62 @@ class PointCloud:
         """The same cloud moved by ``offset`` (3,) [m] (a new cloud, a new tree)."""
         return PointCloud(self.points + np.asarray(offset, dtype=float))
 
+    def bounds(self) -> np.ndarray:
+        """The least and greatest point coordinates (2, 3) [m]; (0, 3) when empty."""
+        if not len(self):
+            return np.zeros((0, 3))
+        return np.array([self.points.min(axis=0), self.points.max(axis=0)])
+
+    @classmethod
+    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
+        """Exact, by k-d tree (:func:`~elbowroom.geometry.batch.capsules_vs_cloud_table`),
+        one cloud at a time; the clouds are not moved (the capsules are)."""
+        k, m = arm.a.shape[0], len(packed)
+        dist = np.full((k, m), np.inf)
+        pa, po, nrm = (np.full((k, m, 3), np.nan) for _ in range(3))
+        for j, cloud in enumerate(packed):
+            dist[:, j], pa[:, j], po[:, j], nrm[:, j] = capsules_vs_cloud_table(
+                arm.a, arm.b, arm.radius, cloud, offsets[j], arm.cloud_spacing
+            )
+        return dist, pa, po, nrm
+
+    @classmethod
+    def capsules_nearest(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Nearest:
+        """The nearest capsule only (:func:`~elbowroom.geometry.cloud.capsules_to_cloud_min`,
+        which drops the capsules that cannot win); an empty cloud is at ``+inf``, capsule -1."""
+        m = len(packed)
+        dist = np.full(m, np.inf)
+        pa, po, nrm = (np.full((m, 3), np.nan) for _ in range(3))
+        cap = np.full(m, -1, dtype=np.intp)
+        A, B, radius = arm.a, arm.b, arm.radius
+        for j, cloud in enumerate(packed):
+            o = offsets[j]
+            d, c, i, foot = capsules_to_cloud_min(A - o, B - o, radius, cloud, arm.cloud_spacing)
+            if c < 0:
+                continue
+            p = cloud.points[i]
+            n, _ = core_normal(foot, p, B[c] - A[c], np.zeros(3))
+            dist[j], pa[j], po[j], nrm[j], cap[j] = d, foot - radius[c] * n + o, p + o, n, c
+        return dist, pa, po, nrm, cap
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """Points have no area: no ray hits them (the camera projects them instead)."""
+        return np.full(D.shape[0], np.inf)
+
+    def measured_points(self) -> np.ndarray:
+        """The points (N, 3) [m]."""
+        return self.points
+
+    def mujoco_geom(self) -> None:
+        """None: a cloud is a measurement, not a body."""
+        return None
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """``cloud``: ``count`` and ``points`` (at most ``max_points``, evenly subsampled)."""
+        pts = np.asarray(self.points, dtype=float).reshape(-1, 3)
+        if len(pts) > max_points:
+            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
+        return {"kind": "cloud", "count": len(pts), "points": pts}
+
     def __repr__(self) -> str:
         return f"PointCloud({len(self)} points)"
-
-
-Shape = Sphere | Capsule | Box | PointCloud
-"""Any shape :func:`elbowroom.distance` accepts."""

@@ -148,41 +148,16 @@ def _frame_rows(log: SimLog, rows: int, fps: float) -> np.ndarray:
 
 
 def _shape_json(obstacle: Obstacle, max_points: int) -> dict[str, Any]:
-    from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
-
-    s = obstacle.shape
+    """What the page draws of an obstacle: the shape's own description, arrays as blobs."""
     out: dict[str, Any] = {"name": obstacle.name}
-    if isinstance(s, Sphere):
-        out.update(kind="sphere", center=s.center.tolist(), radius=float(s.radius))
-    elif isinstance(s, Capsule):
-        out.update(kind="capsule", a=s.a.tolist(), b=s.b.tolist(), radius=float(s.radius))
-    elif isinstance(s, Box):
-        out.update(
-            kind="box", center=s.center.tolist(), half=s.half_extents.tolist(), R=s.R.tolist()
-        )
-    elif isinstance(s, PointCloud):
-        pts = np.asarray(s.points, dtype=float).reshape(-1, 3)
-        if len(pts) > max_points:
-            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
-        out.update(kind="cloud", count=len(pts), points=_b64(pts))
+    for key, value in obstacle.shape.replay_description(max_points).items():
+        out[key] = _b64(value) if isinstance(value, np.ndarray) else value
     return out
 
 
 def _shape_extent(obstacle: Obstacle) -> np.ndarray:
     """Points (k, 3) bounding the home shape (for framing the camera)."""
-    from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
-
-    s = obstacle.shape
-    if isinstance(s, Sphere):
-        return np.array([s.center - s.radius, s.center + s.radius])
-    if isinstance(s, Capsule):
-        return np.array([np.minimum(s.a, s.b) - s.radius, np.maximum(s.a, s.b) + s.radius])
-    if isinstance(s, Box):
-        return np.asarray(s.corners())
-    if isinstance(s, PointCloud) and len(s.points):
-        pts = np.asarray(s.points, dtype=float)
-        return np.array([pts.min(axis=0), pts.max(axis=0)])
-    return np.zeros((0, 3))
+    return np.asarray(obstacle.shape.bounds())
 
 
 def _joint_spheres(robot: Robot, q0: np.ndarray, q1: np.ndarray) -> tuple[list[int], list[float]]:

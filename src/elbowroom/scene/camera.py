@@ -37,8 +37,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from elbowroom.errors import InputError
-from elbowroom.geometry.raycast import ray_shape
-from elbowroom.geometry.shapes import PointCloud, Shape, rotation_matrix, vec3
+from elbowroom.geometry.shape import Shape, rotation_matrix, vec3
+from elbowroom.geometry.shapes import PointCloud
 from elbowroom.scene.obstacles import Obstacle, as_obstacles
 
 __all__ = ["Camera", "CameraFrame"]
@@ -298,35 +298,40 @@ class Camera:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free visible surface points (N, 3) [m] of ``shapes`` and their pixel indices (N,).
 
-        Spheres, capsules and boxes are ray-cast through every pixel centre;
-        point clouds are projected into the image (the nearest point per pixel
-        is kept as it is) and compete with the cast surfaces by range. Pixels
-        whose nearest surface is an occluder, or out of range, give nothing.
+        Surfaces (spheres, capsules, boxes, ...) are ray-cast through every pixel
+        centre (:meth:`~elbowroom.geometry.shape.Shape.ray_cast`); measured points
+        (point clouds: :meth:`~elbowroom.geometry.shape.Shape.measured_points`) are
+        projected into the image (the nearest point per pixel is kept as it is) and
+        compete with the cast surfaces by range. Pixels whose nearest surface is an
+        occluder, or out of range, give nothing.
         """
         o, D = self.origin, self._rays
         P = D.shape[0]
         best = np.full(P, np.inf)
+        clouds = []
         for s in shapes:
-            if not isinstance(s, PointCloud):
-                np.minimum(best, ray_shape(o, D, s), out=best)
+            points = s.measured_points()
+            if points is None:
+                np.minimum(best, s.ray_cast(o, D), out=best)
+            elif len(points):
+                clouds.append(points)
         blocked = np.full(P, np.inf)
         for s in occluders:
-            if isinstance(s, PointCloud):
-                raise InputError("occluders", s, "occluders must be spheres, capsules or boxes")
-            np.minimum(blocked, ray_shape(o, D, s), out=blocked)
+            if s.measured_points() is not None:
+                raise InputError("occluders", s, "occluders must be surfaces, not point clouds")
+            np.minimum(blocked, s.ray_cast(o, D), out=blocked)
         pts = o + np.where(np.isfinite(best), best, 0.0)[:, None] * D
-        for s in shapes:
-            if isinstance(s, PointCloud) and len(s):
-                pix, rng, idx = self._project(s.points)
-                order = np.lexsort((rng, pix))  # by pixel, nearest first
-                pix, rng, idx = pix[order], rng[order], idx[order]
-                first = np.ones(pix.size, dtype=bool)
-                first[1:] = pix[1:] != pix[:-1]
-                pix, rng, idx = pix[first], rng[first], idx[first]
-                wins = rng < best[pix]
-                pix, rng, idx = pix[wins], rng[wins], idx[wins]
-                best[pix] = rng
-                pts[pix] = s.points[idx]
+        for cloud in clouds:
+            pix, rng, idx = self._project(cloud)
+            order = np.lexsort((rng, pix))  # by pixel, nearest first
+            pix, rng, idx = pix[order], rng[order], idx[order]
+            first = np.ones(pix.size, dtype=bool)
+            first[1:] = pix[1:] != pix[:-1]
+            pix, rng, idx = pix[first], rng[first], idx[first]
+            wins = rng < best[pix]
+            pix, rng, idx = pix[wins], rng[wins], idx[wins]
+            best[pix] = rng
+            pts[pix] = cloud[idx]
         ok = (
             np.isfinite(best)
             & (best < blocked)

@@ -11,8 +11,9 @@ position [m], velocity [m/s] and acceleration [m/s^2] of that point at time
 Motions that leave a point unspecified (``Static()``, ``ConstantVelocity(v)``)
 start from the shape's own position.
 
-:class:`ObstacleSet` groups many obstacles by shape for the batched arm
-queries in :mod:`elbowroom.scene.proximity`; build it once and reuse it.
+:class:`ObstacleSet` groups many obstacles by shape class for the batched arm
+queries in :mod:`elbowroom.scene.proximity` (each class answers for its group:
+:meth:`~elbowroom.geometry.shape.Shape.capsules_nearest`); build it once and reuse it.
 """
 
 from __future__ import annotations
@@ -20,12 +21,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from elbowroom.errors import InputError
-from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Shape, Sphere
+from elbowroom.geometry.shape import Shape
+from elbowroom.geometry.shapes import Sphere
 from elbowroom.scene.motion import Circle, ConstantVelocity, Motion, Static, Waypoints
 
 __all__ = [
@@ -34,13 +36,13 @@ __all__ = [
     "Motion",
     "Obstacle",
     "ObstacleSet",
+    "ShapeGroup",
     "Static",
     "Waypoints",
     "as_obstacles",
 ]
 
 _MOTIONS = (Static, ConstantVelocity, Waypoints, Circle)
-_SHAPES = (Sphere, Capsule, Box, PointCloud)
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,9 +68,11 @@ class Obstacle:
     uncertainty: float = 0.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.shape, _SHAPES):
+        if not isinstance(self.shape, Shape):
             raise InputError(
-                "obstacle.shape", self.shape, "expected a Sphere, Capsule, Box or PointCloud"
+                "obstacle.shape",
+                self.shape,
+                "expected a shape (Sphere, Capsule, Box, PointCloud, ...)",
             )
         try:
             unc = float(self.uncertainty)
@@ -137,20 +141,31 @@ def as_obstacles(items: Iterable[Obstacle | Shape]) -> tuple[Obstacle, ...]:
     for i, item in enumerate(items):
         if isinstance(item, Obstacle):
             out.append(item)
-        elif isinstance(item, _SHAPES):
+        elif isinstance(item, Shape):
             out.append(Obstacle(item))
         else:
             raise InputError(f"obstacles[{i}]", item, "expected an Obstacle or a shape")
     return tuple(out)
 
 
-class ObstacleSet:
-    """Obstacles grouped by shape for batched distance queries; build once, query often.
+class ShapeGroup(NamedTuple):
+    """The obstacles of one shape class in an :class:`ObstacleSet`: the class (which
+    answers the group's queries), ``members``: their indices (g,) into the set and their home
+    geometry as the class packs it (:meth:`~elbowroom.geometry.shape.Shape.pack`)."""
 
-    Holds, per group, the home geometry as arrays (sphere centres and radii,
-    capsule ends and radii, box centres, rotations and half extents) and the
-    indices into :attr:`obstacles`; :meth:`offsets` evaluates every motion at
-    ``t`` into one (m, 3) array of translations.
+    cls: type[Shape]
+    members: np.ndarray
+    packed: Any
+
+
+class ObstacleSet:
+    """Obstacles grouped by shape class for batched distance queries; build once, query often.
+
+    Holds one :class:`ShapeGroup` per shape class present (:attr:`groups`, in order
+    of first appearance): the indices into :attr:`obstacles` and the home geometry
+    as arrays; the spheres' also as :attr:`spheres`, :attr:`sphere_center` (g, 3)
+    and :attr:`sphere_radius` (g,), for the compiled sphere kernels of the hot path.
+    :meth:`offsets` evaluates every motion at ``t`` into one (m, 3) array of translations.
 
     A set built from a sensor (the camera feed of :mod:`elbowroom.sim.loop`)
     also says how old its content is: ``stamp``, the capture time [s] of the
@@ -171,27 +186,15 @@ class ObstacleSet:
         self.arrival: float | None = _time_or_none(arrival, "obstacles.arrival")
         self.obstacles: tuple[Obstacle, ...] = as_obstacles(obstacles)
         obs = self.obstacles
-        self.spheres = np.array(
-            [i for i, o in enumerate(obs) if isinstance(o.shape, Sphere)], dtype=np.intp
+        members: dict[type[Shape], list[int]] = {}
+        for i, o in enumerate(obs):
+            members.setdefault(type(o.shape), []).append(i)
+        self.groups: tuple[ShapeGroup, ...] = tuple(
+            ShapeGroup(cls, np.array(idx, dtype=np.intp), cls.pack([obs[i].shape for i in idx]))
+            for cls, idx in members.items()
         )
-        self.capsules = np.array(
-            [i for i, o in enumerate(obs) if isinstance(o.shape, Capsule)], dtype=np.intp
-        )
-        self.boxes = np.array(
-            [i for i, o in enumerate(obs) if isinstance(o.shape, Box)], dtype=np.intp
-        )
-        self.clouds = np.array(
-            [i for i, o in enumerate(obs) if isinstance(o.shape, PointCloud)], dtype=np.intp
-        )
-        sh: list[Any] = [o.shape for o in obs]
-        self.sphere_center = np.array([sh[i].center for i in self.spheres]).reshape(-1, 3)
-        self.sphere_radius = np.array([sh[i].radius for i in self.spheres], dtype=float)
-        self.capsule_a = np.array([sh[i].a for i in self.capsules]).reshape(-1, 3)
-        self.capsule_b = np.array([sh[i].b for i in self.capsules]).reshape(-1, 3)
-        self.capsule_radius = np.array([sh[i].radius for i in self.capsules], dtype=float)
-        self.box_center = np.array([sh[i].center for i in self.boxes]).reshape(-1, 3)
-        self.box_rotation = np.array([sh[i].R for i in self.boxes]).reshape(-1, 3, 3)
-        self.box_half = np.array([sh[i].half_extents for i in self.boxes]).reshape(-1, 3)
+        self.spheres = self.indices(Sphere)
+        self.sphere_center, self.sphere_radius = Sphere.pack([obs[i].shape for i in self.spheres])
         self.home = np.array([o.shape.position for o in obs]).reshape(-1, 3)
         self.uncertainty = np.array([o.uncertainty for o in obs], dtype=float)
         self._moving = [i for i, o in enumerate(obs) if o.moving]
@@ -204,6 +207,13 @@ class ObstacleSet:
 
     def __len__(self) -> int:
         return len(self.obstacles)
+
+    def indices(self, cls: type[Shape]) -> np.ndarray:
+        """Indices (g,) of the obstacles whose shape is of class ``cls``, in order."""
+        for g in self.groups:
+            if g.cls is cls:
+                return g.members
+        return np.zeros(0, dtype=np.intp)
 
     def offsets(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Translations (m, 3) [m] of every obstacle from its home shape, and velocities (m, 3) [m/s], at ``t``.

@@ -1,9 +1,10 @@
 """A MuJoCo scene: the robot's MJCF plus obstacles as mocap bodies (and a payload), via ``MjSpec``.
 
-Each sphere, capsule or box obstacle ``j`` becomes a mocap body ``obstacle<j>``
-placed at the shape's reference point (sphere or box centre, capsule
-midpoint), carrying one geom ``obstacle<j>_geom`` of the same shape and
-orientation. Obstacle geoms use ``contype = OBSTACLE_CONTYPE`` and
+Each obstacle ``j`` whose shape is a body (every shape but a point cloud)
+becomes a mocap body ``obstacle<j>`` placed at the shape's reference point
+(sphere or box centre, capsule midpoint), carrying one geom ``obstacle<j>_geom``
+of the same shape and orientation, as the shape describes itself
+(:meth:`~elbowroom.geometry.shape.Shape.mujoco_geom`). Obstacle geoms use ``contype = OBSTACLE_CONTYPE`` and
 ``conaffinity = OBSTACLE_CONAFFINITY``, so they collide with the arm's capsules
 and never with each other (see :mod:`elbowroom.robot.mujoco_export`). Moving
 an obstacle is writing its reference point into ``data.mocap_pos``.
@@ -29,7 +30,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
 from elbowroom.robot.mujoco_export import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
 
 if TYPE_CHECKING:
@@ -60,7 +60,7 @@ def _quat_wxyz(R: np.ndarray) -> list[float]:
 
 
 def add_obstacles(spec: Any, obstacles: Sequence[Obstacle]) -> tuple[ObstacleBody, ...]:
-    """Add a mocap body with one collision geom per sphere, capsule or box obstacle to ``spec``.
+    """Add a mocap body with one collision geom per obstacle that is a body to ``spec``.
 
     Args:
         spec: a ``mujoco.MjSpec`` (changed in place).
@@ -74,45 +74,27 @@ def add_obstacles(spec: Any, obstacles: Sequence[Obstacle]) -> tuple[ObstacleBod
     out = []
     for j, obstacle in enumerate(obstacles):
         shape = obstacle.shape
-        if isinstance(shape, PointCloud):
+        geom = shape.mujoco_geom()
+        if geom is None:  # a measurement (point cloud): no body
             continue
         name = obstacle_body_name(j)
         body = spec.worldbody.add_body(
             name=name, mocap=True, pos=[float(x) for x in shape.position]
         )
-        common: dict[str, Any] = dict(
+        placement: dict[str, Any] = {}
+        if geom.fromto is not None:
+            placement["fromto"] = list(geom.fromto)
+        if geom.rotation is not None:
+            placement["quat"] = _quat_wxyz(geom.rotation)
+        body.add_geom(
+            type=getattr(mujoco.mjtGeom, f"mjGEOM_{geom.type.upper()}"),
+            size=list(geom.size),
             name=f"{name}_geom",
             contype=OBSTACLE_CONTYPE,
             conaffinity=OBSTACLE_CONAFFINITY,
             rgba=list(_RGBA),
+            **placement,
         )
-        if isinstance(shape, Sphere):
-            body.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[shape.radius, 0.0, 0.0], **common
-            )
-        elif isinstance(shape, Capsule):
-            mid = shape.position
-            if shape.length < 1e-12:
-                body.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[shape.radius, 0.0, 0.0], **common
-                )
-            else:
-                ends = np.concatenate([shape.a - mid, shape.b - mid])
-                body.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                    fromto=[float(x) for x in ends],
-                    size=[max(shape.radius, 1e-6), 0.0, 0.0],
-                    **common,
-                )
-        elif isinstance(shape, Box):
-            body.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[float(x) for x in shape.half_extents],
-                quat=_quat_wxyz(shape.R),
-                **common,
-            )
-        else:  # pragma: no cover - Obstacle validates its shape
-            continue
         out.append(ObstacleBody(j, name, f"{name}_geom"))
     return tuple(out)
 

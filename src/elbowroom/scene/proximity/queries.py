@@ -26,19 +26,9 @@ import numpy as np
 import pinocchio as pin
 
 from elbowroom.errors import InputError
-from elbowroom.geometry.batch import (
-    Table,
-    capsules_vs_boxes_table,
-    capsules_vs_capsules_table,
-    capsules_vs_cloud_table,
-    capsules_vs_spheres,
-    capsules_vs_spheres_few,
-    capsules_vs_spheres_table,
-)
-from elbowroom.geometry.cloud import capsules_to_cloud_min
+from elbowroom.geometry.batch import capsules_vs_spheres, capsules_vs_spheres_few
 from elbowroom.geometry.compiled import SPHERE_ROW
-from elbowroom.geometry.distance import core_normal
-from elbowroom.geometry.shapes import PointCloud, Shape
+from elbowroom.geometry.shape import ArmCapsules, Shape
 from elbowroom.scene.obstacles import ConstantVelocity, Obstacle, ObstacleSet, obstacle_set
 from elbowroom.scene.proximity.results import ArmProximity, ObstacleProximity, PairTable
 
@@ -283,6 +273,9 @@ class ProximityQueries:
         )
         return prox, tau, forces
 
+    def _arm(self, A: np.ndarray, B: np.ndarray) -> ArmCapsules:
+        return ArmCapsules(A, B, self.radius, self._inv_len2, self.cloud_spacing)
+
     def _query_groups(
         self,
         A: np.ndarray,
@@ -295,47 +288,12 @@ class ProximityQueries:
         nrm: np.ndarray,
         cap: np.ndarray,
     ) -> None:
-        g = obs.spheres
-        if g.size:
-            res = capsules_vs_spheres(
-                A, B, self.radius, obs.sphere_center + off[g], obs.sphere_radius, self._inv_len2
-            )
-            dist[g], pa[g], po[g], nrm[g], cap[g] = res
-        for group, table in ((obs.capsules, self._capsule_pairs), (obs.boxes, self._box_pairs)):
-            if group.size:
-                d2, pa2, po2, n2 = table(A, B, obs, off)
-                i = d2.argmin(axis=0)
-                cols = np.arange(group.size)
-                dist[group] = d2[i, cols]
-                pa[group] = pa2[i, cols]
-                po[group] = po2[i, cols]
-                nrm[group] = n2[i, cols]
-                cap[group] = i
-        for j in obs.clouds:
-            self._cloud_min(A, B, obs, off, int(j), dist, pa, po, nrm, cap)
-
-    def _cloud_min(
-        self,
-        A: np.ndarray,
-        B: np.ndarray,
-        obs: ObstacleSet,
-        off: np.ndarray,
-        j: int,
-        dist: np.ndarray,
-        pa: np.ndarray,
-        po: np.ndarray,
-        nrm: np.ndarray,
-        cap: np.ndarray,
-    ) -> None:
-        cloud = obs.obstacles[j].shape
-        assert isinstance(cloud, PointCloud)
-        o = off[j]
-        d, c, i, foot = capsules_to_cloud_min(A - o, B - o, self.radius, cloud, self.cloud_spacing)
-        if c < 0:
-            return
-        p = cloud.points[i]
-        n, _ = core_normal(foot, p, B[c] - A[c], np.zeros(3))
-        dist[j], pa[j], po[j], nrm[j], cap[j] = d, foot - self.radius[c] * n + o, p + o, n, c
+        """Each obstacle's nearest capsule, one shape group at a time (each shape class
+        answers for its group: :meth:`~elbowroom.geometry.shape.Shape.capsules_nearest`)."""
+        arm = self._arm(A, B)
+        for g in obs.groups:
+            i = g.members
+            dist[i], pa[i], po[i], nrm[i], cap[i] = g.cls.capsules_nearest(g.packed, off[i], arm)
 
     def proximity(
         self, q: Any, obstacles: Obstacles, t: float = 0.0
@@ -357,43 +315,11 @@ class ProximityQueries:
         nrm = np.full((self.k, m, 3), np.nan)
         if self.k == 0:
             return PairTable(dist, pa, po, nrm)
-        for group, table in (
-            (obs.spheres, self._sphere_pairs),
-            (obs.capsules, self._capsule_pairs),
-            (obs.boxes, self._box_pairs),
-        ):
-            if group.size:
-                dist[:, group], pa[:, group], po[:, group], nrm[:, group] = table(A, B, obs, off)
-        for j in obs.clouds:
-            d, p1, p2, n = self._cloud_all(A, B, obs, off, int(j))
-            dist[:, j], pa[:, j], po[:, j], nrm[:, j] = d, p1, p2, n
+        arm = self._arm(A, B)
+        for g in obs.groups:
+            i = g.members
+            dist[:, i], pa[:, i], po[:, i], nrm[:, i] = g.cls.capsules_table(g.packed, off[i], arm)
         return PairTable(dist, pa, po, nrm)
-
-    # -------------------------------------------------------------- kernels
-    def _sphere_pairs(
-        self, A: np.ndarray, B: np.ndarray, obs: ObstacleSet, off: np.ndarray
-    ) -> Table:
-        C = obs.sphere_center + off[obs.spheres]
-        return capsules_vs_spheres_table(A, B, self.radius, C, obs.sphere_radius)
-
-    def _capsule_pairs(
-        self, A: np.ndarray, B: np.ndarray, obs: ObstacleSet, off: np.ndarray
-    ) -> Table:
-        o = off[obs.capsules]
-        return capsules_vs_capsules_table(
-            A, B, self.radius, obs.capsule_a + o, obs.capsule_b + o, obs.capsule_radius
-        )
-
-    def _box_pairs(self, A: np.ndarray, B: np.ndarray, obs: ObstacleSet, off: np.ndarray) -> Table:
-        C = obs.box_center + off[obs.boxes]
-        return capsules_vs_boxes_table(A, B, self.radius, C, obs.box_rotation, obs.box_half)
-
-    def _cloud_all(
-        self, A: np.ndarray, B: np.ndarray, obs: ObstacleSet, off: np.ndarray, j: int
-    ) -> Table:
-        cloud = obs.obstacles[j].shape
-        assert isinstance(cloud, PointCloud)
-        return capsules_vs_cloud_table(A, B, self.radius, cloud, off[j], self.cloud_spacing)
 
 
 #: Most capsule-sphere pairs (capsules x spheres) for the plain-float query path; above it

@@ -1,0 +1,181 @@
+"""Signed distance between convex sets given only by their support functions (GJK), for shapes without a closed form.
+
+A convex set ``K`` is described by its support function ``s_K(u)``: a point of
+``K`` farthest along ``u`` (:meth:`~elbowroom.geometry.shape.Shape.support`).
+
+- Separated sets: the Gilbert-Johnson-Keerthi iteration on the Minkowski
+  difference ``C = A - B``: ``v`` is the point of the current simplex nearest to
+  the origin, the next vertex is ``w = s_A(-v) - s_B(v)``; it stops when
+  ``|v|^2 - v.w <= 1e-12 |v|^2`` (``|v|`` is then the distance to a relative
+  1e-12, as ``v.w / |v|`` bounds it from below). The simplex's barycentric
+  weights give the witness points on ``A`` and on ``B``.
+- Overlapping sets: the penetration depth ``min_|u|=1 [u.s_B(u) - u.s_A(-u)]``
+  (the shortest translation of ``A`` that separates them) by a search over
+  directions: 256 evenly spread directions, then a local search with a halving
+  step down to 1e-9 rad. Exact for polytopes when the minimum is at a sampled
+  face normal, to about 1e-9 m otherwise; the witness points are where ``A``,
+  moved out along the normal by the depth, touches ``B``.
+
+Capsules (the arm's links) are their segment's set grown by the radius:
+``d = d(segment, K) - r``. Cost: tens of microseconds per pair in Python, so this
+is the fallback that makes a new convex shape work; shapes on the hot path keep
+closed forms (:mod:`elbowroom.geometry.closest`, :mod:`elbowroom.geometry.batch`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["capsules_vs_convex_table", "convex_distance", "segment_support"]
+
+Support = Callable[[np.ndarray], np.ndarray]
+
+_REL_TOL = 1e-12
+_MAX_ITER = 128
+_SUBSETS = {
+    n: [s for r in range(1, n + 1) for s in itertools.combinations(range(n), r)]
+    for n in range(1, 5)
+}
+
+
+def segment_support(a: np.ndarray, b: np.ndarray) -> Support:
+    """The support function of the segment ``a -> b`` (an end; ``a`` on a tie)."""
+    return lambda u: a if float(u @ a) >= float(u @ b) else b
+
+
+def _nearest_on_simplex(W: list[np.ndarray]) -> tuple[np.ndarray, list[int], np.ndarray]:
+    """The point of ``conv(W)`` nearest to the origin, the vertices of the face that
+    holds it and its barycentric weights: the least of the affine projections onto
+    every face whose weights are all positive (the nearest point is one of them)."""
+    best: tuple[float, list[int], np.ndarray, np.ndarray] | None = None
+    for sub in _SUBSETS[len(W)]:
+        P = np.array([W[i] for i in sub])
+        if len(sub) == 1:
+            lam = np.ones(1)
+        else:
+            E = (P[1:] - P[0]).T  # (3, s - 1)
+            G = E.T @ E
+            if abs(np.linalg.det(G)) <= 1e-24 * max(1.0, float(np.abs(G).max()) ** len(sub)):
+                continue
+            mu = np.linalg.solve(G, -E.T @ P[0])
+            lam = np.concatenate(([1.0 - mu.sum()], mu))
+            if np.any(lam <= 0.0):
+                continue
+        v = lam @ P
+        vv = float(v @ v)
+        if best is None or vv < best[0]:
+            best = (vv, list(sub), lam, v)
+    assert best is not None  # a single vertex is always a candidate
+    return best[3], best[1], best[2]
+
+
+def _gjk(sa: Support, sb: Support, v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Distance (0 when they overlap) and witness points on A and B."""
+    W: list[np.ndarray] = []
+    PA: list[np.ndarray] = []
+    PB: list[np.ndarray] = []
+    lam = np.ones(1)
+    if not float(v @ v) > 0.0:
+        v = np.array([1.0, 0.0, 0.0])
+    for _ in range(_MAX_ITER):
+        pa, pb = sa(-v), sb(v)
+        w = pa - pb
+        vv = float(v @ v)
+        if W and (vv - float(v @ w) <= _REL_TOL * vv or any(np.array_equal(w, x) for x in W)):
+            break
+        W.append(w)
+        PA.append(pa)
+        PB.append(pb)
+        v, keep, lam = _nearest_on_simplex(W)
+        W = [W[i] for i in keep]
+        PA = [PA[i] for i in keep]
+        PB = [PB[i] for i in keep]
+        if len(W) == 4 or float(v @ v) <= 1e-30:
+            return 0.0, lam @ np.array(PA), lam @ np.array(PB)
+    return math.sqrt(float(v @ v)), lam @ np.array(PA), lam @ np.array(PB)
+
+
+def _fibonacci(n: int) -> np.ndarray:
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * i
+    return np.stack((r * np.cos(phi), r * np.sin(phi), z), axis=1)
+
+
+_DIRECTIONS = _fibonacci(256)
+
+
+def _penetration(sa: Support, sb: Support) -> tuple[float, np.ndarray]:
+    """``min_u [u.s_B(u) - u.s_A(-u)]`` over unit ``u`` and the minimizing ``u``."""
+
+    def push(u: np.ndarray) -> float:
+        return float(u @ sb(u)) - float(u @ sa(-u))
+
+    vals = [push(u) for u in _DIRECTIONS]
+    k = int(np.argmin(vals))
+    u, best = _DIRECTIONS[k].copy(), vals[k]
+    step = 0.2
+    while step > 1e-9:
+        e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        moved = False
+        for du in (e1, -e1, e2, -e2, e1 + e2, e1 - e2, -e1 + e2, -e1 - e2):
+            c = u + step * du
+            c /= np.linalg.norm(c)
+            val = push(c)
+            if val < best:
+                u, best, moved = c, val, True
+        if not moved:
+            step *= 0.5
+    return max(best, 0.0), u
+
+
+def convex_distance(
+    sa: Support, sb: Support, hint: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance between convex sets A and B given by their support functions.
+
+    ``hint`` (3,): a vector from a point of B to a point of A (e.g. between
+    their centres) to start from. Returns ``distance`` [m] (minus the
+    penetration depth when they overlap), the witness points on A and on B
+    (3,) and the unit normal from B toward A, with ``p_A - p_B = d n``.
+    """
+    d, pa, pb = _gjk(sa, sb, np.asarray(hint, dtype=float))
+    if d > 1e-12:
+        return d, pa, pb, (pa - pb) / d
+    depth, n = _penetration(sa, sb)
+    shift = (depth + 1e-9) * n
+    _, pa2, pb2 = _gjk(lambda u: sa(u) + shift, sb, n)
+    return -depth, pa2 - shift, pb2, n
+
+
+def capsules_vs_convex_table(
+    A: np.ndarray, B: np.ndarray, radius: np.ndarray, shapes: Sequence[Any]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every capsule (k: segments ``A -> B`` (k, 3), radii (k,)) against every convex
+    shape (m, with ``support`` and ``position``): distance (k, m) [m], the point on the
+    capsule, the point on the shape and the normal from the shape toward the capsule
+    (k, m, 3) each."""
+    k, m = A.shape[0], len(shapes)
+    dist = np.empty((k, m))
+    pa = np.empty((k, m, 3))
+    po = np.empty((k, m, 3))
+    nrm = np.empty((k, m, 3))
+    for j, shape in enumerate(shapes):
+        for c in range(k):
+            a, b = A[c], B[c]
+            d, p_seg, p_obs, n = convex_distance(
+                segment_support(a, b), shape.support, 0.5 * (a + b) - shape.position
+            )
+            dist[c, j] = d - radius[c]
+            pa[c, j] = p_seg - radius[c] * n
+            po[c, j] = p_obs
+            nrm[c, j] = n
+    return dist, pa, po, nrm
