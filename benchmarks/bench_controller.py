@@ -92,10 +92,10 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
             pin.rnea(model, data, q, dq, zero)
 
         J = robot.jacobian(q)
-        ctl._kinematics(q, dq)  # the step's own pass: the query reads its placements
+        ctl.kinematics(q, dq)  # the step's own pass: the query reads its placements
         parts = {
             "pinocchio_us": med(pinocchio_calls),
-            "distances_us": med(lambda: ctl._repulsion(t, q, obs)),
+            "distances_us": med(lambda: ctl.repulsion(t, q, obs)),
             "linear_algebra_us": med(lambda: ctl.nullspace.update(J, 1e-3)),
         }
     else:
@@ -103,10 +103,11 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
         # the query and repulsion and the QR null-space update, each timed alone here
         # through its own kernel (so each figure carries one call's dispatch).
         from elbowroom.control.compiled import proximity_repulsion_kernel
-        from elbowroom.control.fused import _helpers, _kinematics_kernel, chain_kinematics
+        from elbowroom.control.kinematics_kernel import build_kinematics_kernels, chain_kinematics
+        from elbowroom.control.scalar import build_scalar_kernels
 
-        placements, _frame = _kinematics_kernel()
-        qr_update = _helpers()[2]
+        placements, _frame = build_kinematics_kernels()
+        qr_update = build_scalar_kernels()[2]
         chain = chain_kinematics(model)
         assert chain is not None
         M, axes, kp = chain

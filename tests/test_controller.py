@@ -159,7 +159,9 @@ def test_first_order_self_motion_time_constant(seed7: er.Robot) -> None:
         ControlOptions(
             avoidance=Avoidance(M_N=0.0, D_N=2.0, k_v=k_v), emergency=Emergency(enabled=False)
         ),
+        step_path="terms",  # the repulsion is replaced on the instance: the hooks must run
     )
+    assert ctl.step_path == "terms"
     # A constant repulsive torque from t = 0.6 s: f_N = N tau_v is then (nearly) a step.
     tau_v = np.array([0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0])
     step_at = 600
@@ -168,8 +170,7 @@ def test_first_order_self_motion_time_constant(seed7: er.Robot) -> None:
         on = t >= step_at * 1e-3 - 1e-12
         return (tau_v if on else np.zeros(7)), np.array([0.02]), np.array([1.0 if on else 0.0])
 
-    ctl._repulsion = repulsion  # type: ignore[method-assign]
-    ctl._fused = None  # the fused step computes the repulsion inside: off for the replaced term
+    ctl.repulsion = repulsion  # type: ignore[method-assign]
     log = simulate(seed7, ctl, Q0, 1000)
     x = log["dx_N"][:, 0]
     f = log["f_N"][:, 0]

@@ -12,9 +12,10 @@ from scipy.spatial.transform import Rotation
 
 import elbowroom as er
 from elbowroom.control.config import ControlOptions, Emergency
-from elbowroom.control.fused import _helpers, _kinematics_kernel, chain_kinematics
+from elbowroom.control.kinematics_kernel import build_kinematics_kernels, chain_kinematics
 from elbowroom.control.nullspace import NullSpace
 from elbowroom.control.osc import InverseDynamicsController
+from elbowroom.control.scalar import build_scalar_kernels
 from elbowroom.geometry.shapes import Box, PointCloud, Sphere
 from elbowroom.jit import compiled_kernels
 from elbowroom.jit import numba_imports as _numba_imports
@@ -53,7 +54,7 @@ def tree_model() -> tuple[pin.Model, int]:
 
 
 def kinematics_case(model: pin.Model, frame: int, q: np.ndarray, dq: np.ndarray, m: int = 6):
-    placements, frame_fn = _kinematics_kernel()
+    placements, frame_fn = build_kinematics_kernels()
     M, axes, kp = chain_kinematics(model)
     n = model.nv
     H = np.zeros((n + 1, 4, 4))
@@ -125,7 +126,7 @@ def test_chain_kinematics_declines_other_joints() -> None:
 
 
 def test_log3_matches_pinocchio_and_stays_finite_near_pi() -> None:
-    log3 = _helpers()[0]
+    log3 = build_scalar_kernels()[0]
     rng = np.random.default_rng(2)
     out = np.zeros(6)
     angles = np.concatenate(
@@ -151,7 +152,7 @@ def test_log3_matches_pinocchio_and_stays_finite_near_pi() -> None:
 def test_qr_update_matches_the_svd_update() -> None:
     """Where no damping is needed the QR update gives the SVD's J^+, N and N' to rounding,
     and declines (returns False) where s_min may be below the damping threshold."""
-    qr_update = _helpers()[2]
+    qr_update = build_scalar_kernels()[2]
     rng = np.random.default_rng(4)
     m, n = 6, 7
     took = declined = 0
@@ -227,10 +228,10 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
     unfused one's (to rounding of the different factorization), and it does run."""
     robot, ref, q0, obs, options = _case(name, obstacles, **opts)
     with compiled_kernels(True):
-        fused = InverseDynamicsController(robot, ref, options)
-        plain = InverseDynamicsController(robot, ref, options)
+        fused = InverseDynamicsController(robot, ref, options, step_path="fused")
+        plain = InverseDynamicsController(robot, ref, options, step_path="terms")
+    assert fused.step_path == "fused" and plain.step_path == "terms"
     assert fused._fused is not None
-    plain._fused = None
     fused.reset(q0)
     plain.reset(q0)
     ran = 0
@@ -288,8 +289,18 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
 def test_fused_step_is_off_without_numba_or_for_changed_terms() -> None:
     robot, ref, _q0, _obs, options = _case("seed7", "spheres")
     with compiled_kernels(False):
-        assert InverseDynamicsController(robot, ref, options)._fused is None
+        assert InverseDynamicsController(robot, ref, options).step_path == "terms"
+        with pytest.raises(er.InputError, match="step_path"):
+            InverseDynamicsController(robot, ref, options, step_path="fused")
     from elbowroom.control.baselines import GradientProjection
 
     with compiled_kernels(True):
-        assert GradientProjection(robot, ref, options)._fused is None
+        assert GradientProjection(robot, ref, options).step_path == "terms"
+        assert GradientProjection.changed_terms() == ("null_acceleration",)
+        assert InverseDynamicsController(robot, ref, options).step_path == "fused"
+
+        class Hooked(InverseDynamicsController):
+            def repulsion(self, t: float, q: np.ndarray, obstacles: object):  # type: ignore[no-untyped-def]
+                return super().repulsion(t, q, obstacles)
+
+        assert Hooked(robot, ref, options).step_path == "terms"  # an overridden hook: never lost

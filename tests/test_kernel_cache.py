@@ -16,20 +16,20 @@ import sys
 
 import pytest
 
-from elbowroom.geometry.compiled import _numba_imports
+from elbowroom.jit import numba_imports as _numba_imports
 
 pytestmark = pytest.mark.skipif(not _numba_imports(), reason="numba not installed")
 
 _CHILD = """
 import json
-from elbowroom.control import compiled as cc, fused
+from elbowroom.control import compiled as cc, fused_kernel, nullspace_kernel as nk
 from elbowroom.geometry import compiled as gc
 
 kernels = {
-    "fused_step": fused._fused_kernel(),
-    "null_accelerate": cc._null_acceleration_kernel(),
-    "query_repulse": cc._proximity_repulsion_kernel(),
-    "nullspace": cc._nullspace_kernel(),
+    "fused_step": fused_kernel.build_fused_kernel(),
+    "null_accelerate": cc.build_null_acceleration_kernel(),
+    "query_repulse": cc.build_proximity_repulsion_kernel(),
+    "nullspace": nk.build_nullspace_kernel(),
     "spheres_batch": gc._build_batch_sphere_kernel(),
     "capsules_cloud": gc._build_cloud_kernel(),
 }

@@ -145,7 +145,7 @@ def test_scan_compiled_equals_plain_and_closing_speed_is_the_distance_rate() -> 
     ball = er.Obstacle(er.Sphere([0.3, 0.1, 0.45], 0.05))
     obs = er.ObstacleSet([ball])
     ctl = InverseDynamicsController(robot, er.plan_line(robot.fk(q), robot.fk(q), 1.0))
-    ctl._kinematics(q, None)
+    ctl.kinematics(q, None)
     p = ctl.geometry.query_placements(ctl._data.oMi, obs, 0.0)
     F = rows_of(p)
     h = 1e-6

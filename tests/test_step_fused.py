@@ -90,7 +90,7 @@ def test_fused_query_and_repulsion_match_the_separate_calls() -> None:
     rng = np.random.default_rng(3)
     for k in range(20):
         q = q0 + rng.normal(size=robot.n) * 0.05
-        ctl._kinematics(q, np.zeros(robot.n))
+        ctl.kinematics(q, np.zeros(robot.n))
         t = 0.01 * k
         fused = ctl.geometry.query_repulse(
             ctl._data.oMi, obs, t, proximity_repulsion_kernel(), ctl._data.J, ctl._law
@@ -102,7 +102,7 @@ def test_fused_query_and_repulsion_match_the_separate_calls() -> None:
         for a, b in zip(prox, ref, strict=True):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-12)
         ctl._query_repulse = None  # the separate compiled query and repulsion
-        tau_s, d_s, f_s = ctl._repulsion(t, q, obs)
+        tau_s, d_s, f_s = ctl.repulsion(t, q, obs)
         ctl._query_repulse = proximity_repulsion_kernel()
         np.testing.assert_allclose(tau, tau_s, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(forces, f_s, rtol=1e-12, atol=1e-12)

@@ -30,7 +30,8 @@ import numpy as np
 from elbowroom.control.base import Command
 from elbowroom.control.config import Avoidance, ControlOptions, Emergency
 from elbowroom.control.kinematic import VelocityController, velocity_defaults
-from elbowroom.control.osc import _NO_OBSTACLES, InverseDynamicsController
+from elbowroom.control.osc import InverseDynamicsController
+from elbowroom.control.redundancy import NO_OBSTACLES
 from elbowroom.errors import InputError
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -71,7 +72,7 @@ class GradientProjection(InverseDynamicsController):
                 raise InputError(name, val, "must be > 0")
         self.v_escape, self.k_v = float(v_escape), float(k_v)
 
-    def _null_acceleration(
+    def null_acceleration(
         self,
         q: np.ndarray,
         dq: np.ndarray,
@@ -149,7 +150,7 @@ class VelocityDamperQP(VelocityController):
         self._nx = nx
         self.qp_failures = 0
 
-    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
         if not valid:
             return self._hold(q)

@@ -1,5 +1,5 @@
 # mypy: disable-error-code="no-untyped-def"
-"""Optional compiled kernels (numba) for the controller's step: repulsion torque, null space.
+"""Optional compiled kernels (numba) for the controller's step: repulsion torque, acceleration.
 
 Same switch as :mod:`elbowroom.geometry.compiled` (numba installed with
 a dependency; ``ELBOWROOM_COMPILED=0`` turns it off). Each
@@ -10,12 +10,10 @@ products; ``tests/test_compiled.py`` holds both paths to 1e-12.
 - :func:`repulsion_kernel`: ``f_v(d_j)`` (the law of
   :class:`~elbowroom.control.potential.RepulsiveLaw`) and
   ``tau_v = sum_j J_p(p_j)^T f_v(d_j) n_j`` (``RedundancyController._repulsion``).
-- :func:`nullspace_kernel`: :meth:`NullSpace.update <elbowroom.control.nullspace.NullSpace.update>`
-  for one redundant degree of freedom, with LAPACK's ``dgesvd`` called through
-  SciPy's Cython table: the very routine, with the same workspace, that
-  ``scipy.linalg.lapack.dgesvd`` calls, so the factors are the same numbers.
-  It is called by a registered symbol name, so this kernel too is cached on
-  disk: a process loads every kernel instead of compiling it.
+- :func:`acceleration_kernel`: the inverse-dynamics step from the inner loop to ``q''``;
+- :func:`proximity_repulsion_kernel`, :func:`null_acceleration_kernel`: two kernels
+  in one call (the few-spheres query and the repulsion; the null-space update of
+  :mod:`~elbowroom.control.nullspace_kernel` and the acceleration).
 """
 
 from __future__ import annotations
@@ -25,31 +23,24 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.nullspace_kernel import build_nullspace_kernel
 from elbowroom.jit import jit, numba_enabled
 
 __all__ = [
     "acceleration_kernel",
-    "dgesvd_lwork",
     "null_acceleration_kernel",
-    "nullspace_kernel",
     "proximity_repulsion_kernel",
     "repulsion_kernel",
 ]
 
 
-def dgesvd_lwork(m: int, n: int) -> int:
-    """The workspace size ``scipy.linalg.lapack.dgesvd`` uses by default (both paths pass it)."""
-    mn = min(m, n)
-    return max(3 * mn + max(m, n), 5 * mn, 1)
-
-
 def repulsion_kernel() -> Any:
-    """:func:`_repulsion_kernel`, or None without numba (or switched off)."""
-    return _repulsion_kernel() if numba_enabled() else None
+    """:func:`build_repulsion_kernel`, or None without numba (or switched off)."""
+    return build_repulsion_kernel() if numba_enabled() else None
 
 
 @functools.cache
-def _repulsion_kernel() -> Any:
+def build_repulsion_kernel() -> Any:
     """The compiled repulsion kernel."""
     import math
 
@@ -94,13 +85,9 @@ def _repulsion_kernel() -> Any:
     return repulse
 
 
-#: ``dgesvd`` of SciPy's Cython LAPACK table as a numba external function: the kernels
-#: call it by a symbol name registered in every process (:func:`_lapack_dgesvd`), not
-#: by an address, so that they can be cached on disk. A module global, as are the
-#: kernels that other kernels call (``_update``, ``_accelerate``, ...): numba keys its disk
-#: cache on the pickled closure, and a dispatcher or external function pickles afresh
-#: in every process.
-_dgesvd: Any = None
+#: The kernels that other kernels call, module globals (``_update``, ``_accelerate``, ...):
+#: numba keys its disk cache on the pickled closure, and a dispatcher pickles afresh in
+#: every process.
 _update: Any = None
 _accelerate: Any = None
 _spheres_few: Any = None
@@ -108,12 +95,12 @@ _repulse: Any = None
 
 
 def proximity_repulsion_kernel() -> Any:
-    """:func:`_proximity_repulsion_kernel`, or None without numba (or switched off)."""
-    return _proximity_repulsion_kernel() if numba_enabled() else None
+    """:func:`build_proximity_repulsion_kernel`, or None without numba (or switched off)."""
+    return build_proximity_repulsion_kernel() if numba_enabled() else None
 
 
 @functools.cache
-def _proximity_repulsion_kernel() -> Any:
+def build_proximity_repulsion_kernel() -> Any:
     """The few-spheres query and the repulsion torque in one call (one dispatch, no glue):
     :func:`~elbowroom.geometry.compiled.sphere_kernel`, then :func:`repulsion_kernel`
     on its rows, the very kernels called one after the other."""
@@ -121,7 +108,7 @@ def _proximity_repulsion_kernel() -> Any:
 
     global _spheres_few, _repulse
     _spheres_few = sphere_kernel()
-    _repulse = _repulsion_kernel()
+    _repulse = build_repulsion_kernel()
 
     @jit(
         "boolean(float64[:, :, ::1], float64[:, :, ::1], float64[::1], float64[::1], "
@@ -155,136 +142,13 @@ def _proximity_repulsion_kernel() -> Any:
     return query_repulse
 
 
-def nullspace_kernel() -> Any:
-    """:func:`_nullspace_kernel`, or None without numba (or switched off)."""
-    return _nullspace_kernel() if numba_enabled() else None
-
-
-#: The symbol :func:`_lapack_dgesvd` registers.
-DGESVD_SYMBOL = "elbowroom_scipy_dgesvd"
-
-
-def _lapack_dgesvd() -> Any:
-    """Register SciPy's ``dgesvd`` under :data:`DGESVD_SYMBOL`; its numba external function.
-
-    ``dgesvd(jobu, jobvt, m, n, a, lda, s, u, ldu, vt, ldvt, work, lwork, info)``, every
-    argument a pointer. None without SciPy's Cython LAPACK table.
-    """
-    import llvmlite.binding as ll
-    from numba import types
-    from numba.extending import get_cython_function_address
-
-    try:
-        addr = get_cython_function_address("scipy.linalg.cython_lapack", "dgesvd")
-    except (ImportError, ValueError):
-        return None
-    ll.add_symbol(DGESVD_SYMBOL, addr)
-    return types.ExternalFunction(DGESVD_SYMBOL, types.void(*([types.voidptr] * 14)))
-
-
-@functools.cache
-def _nullspace_kernel() -> Any:
-    """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
-    global _dgesvd
-    if _dgesvd is None:
-        _dgesvd = _lapack_dgesvd()
-        if _dgesvd is None:
-            return None
-
-    @jit(
-        "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
-        "float64[:, ::1], boolean, float64[:, ::1], float64[:, ::1], float64[:, ::1], "
-        "float64[::1], intc[::1], int8[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1])"
-    )
-    def update(
-        J,
-        dt,
-        orient,
-        has_orient,
-        eps,
-        lambda_max2,
-        N_prev,
-        has_prev,
-        pinv,
-        N,
-        N_dot,
-        out,
-        ints,
-        jobs,
-        a,
-        s,
-        u,
-        vt,
-    ):
-        """``pinv`` (n, m), ``N`` (1, n), ``N_dot`` (1, n); ``out = [s_min, lambda^2]``.
-
-        ``ints = [m, n, lda, ldu, ldvt, lwork, info]``, ``jobs = b"AA"`` (full U and
-        V^T); ``a`` (m n), ``s`` (m), ``u`` (m m), ``vt`` (n n) are scratch in
-        Fortran order. Returns LAPACK's ``info`` (nonzero: not converged).
-        """
-        m, n = J.shape
-        for j in range(n):
-            for i in range(m):
-                a[i + j * m] = J[i, j]
-        work = np.empty(ints[5])
-        _dgesvd(
-            jobs[0:].ctypes,
-            jobs[1:].ctypes,
-            ints[0:].ctypes,
-            ints[1:].ctypes,
-            a.ctypes,
-            ints[2:].ctypes,
-            s.ctypes,
-            u.ctypes,
-            ints[3:].ctypes,
-            vt.ctypes,
-            ints[4:].ctypes,
-            work.ctypes,
-            ints[5:].ctypes,
-            ints[6:].ctypes,
-        )
-        info = ints[6]
-        if info != 0:
-            return info
-        smin = s[m - 1]
-        lam2 = 0.0
-        if smin < eps:
-            lam2 = (1.0 - (smin / eps) ** 2) * lambda_max2
-        out[0] = smin
-        out[1] = lam2
-        # pinv = (Vt[:m].T * inv) @ U.T,  inv = s / (s^2 + lambda^2)
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += (vt[k + i * n] * (s[k] / (s[k] * s[k] + lam2))) * u[j + k * m]
-                pinv[i, j] = acc
-        # N = Vt[m:] (one row), its sign kept continuous (or set by orient at the start).
-        dot = 0.0
-        if has_prev:
-            for i in range(n):
-                dot += vt[m + i * n] * N_prev[0, i]
-        elif has_orient:
-            for i in range(n):
-                dot += orient[i] * vt[m + i * n]
-        flip = dot < 0.0
-        for i in range(n):
-            x = vt[m + i * n]
-            N[0, i] = -x if flip else x
-            N_dot[0, i] = (N[0, i] - N_prev[0, i]) / dt if has_prev else 0.0
-        return 0
-
-    return update
-
-
 def acceleration_kernel() -> Any:
-    """:func:`_acceleration_kernel`, or None without numba (or switched off)."""
-    return _acceleration_kernel() if numba_enabled() else None
+    """:func:`build_acceleration_kernel`, or None without numba (or switched off)."""
+    return build_acceleration_kernel() if numba_enabled() else None
 
 
 @functools.cache
-def _acceleration_kernel() -> Any:
+def build_acceleration_kernel() -> Any:
     """The compiled joint acceleration of the inverse-dynamics step."""
 
     @jit(
@@ -390,19 +254,19 @@ def _acceleration_kernel() -> Any:
 
 
 def null_acceleration_kernel() -> Any:
-    """:func:`_null_acceleration_kernel`, or None without numba (or switched off)."""
-    return _null_acceleration_kernel() if numba_enabled() else None
+    """:func:`build_null_acceleration_kernel`, or None without numba (or switched off)."""
+    return build_null_acceleration_kernel() if numba_enabled() else None
 
 
 @functools.cache
-def _null_acceleration_kernel() -> Any:
+def build_null_acceleration_kernel() -> Any:
     """:func:`nullspace_kernel` then :func:`acceleration_kernel` in one call (one dispatch):
     the very kernels, one after the other (None without SciPy's Cython LAPACK table)."""
     global _update, _accelerate
-    _update = _nullspace_kernel()
+    _update = build_nullspace_kernel()
     if _update is None:
         return None
-    _accelerate = _acceleration_kernel()
+    _accelerate = build_acceleration_kernel()
 
     @jit(
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "

@@ -21,7 +21,7 @@ import numpy as np
 
 from elbowroom.control.base import Command
 from elbowroom.control.config import ControlOptions
-from elbowroom.control.osc import _NO_OBSTACLES, RedundancyController
+from elbowroom.control.redundancy import NO_OBSTACLES, RedundancyController
 from elbowroom.errors import InputError
 from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
@@ -104,9 +104,9 @@ class VelocityController(RedundancyController):
         if self._q_cmd is None:
             self._q_cmd = q.copy()
         pose_d, vel_d, _ = self._next_reference()
-        T, J, _ = self._kinematics(q, None)
-        err = self._task_error(pose_d, T)
-        psi, orient = self._arm_angle(q)
+        T, J, _ = self.kinematics(q, None)
+        err = self.task_error(pose_d, T)
+        psi, orient = self.arm_angle(q)
         self.nullspace.update(J, self.period, orient)
         return pose_d, vel_d, T, J, err, psi
 
@@ -117,7 +117,7 @@ class VelocityController(RedundancyController):
         self._q_cmd = q_cmd
         return Command(tau=None, dq_cmd=dq_cmd, q_cmd=q_cmd.copy(), info=info)
 
-    def step(self, t: float, q: Any, dq: Any, obstacles: Any = _NO_OBSTACLES) -> Command:
+    def step(self, t: float, q: Any, dq: Any, obstacles: Any = NO_OBSTACLES) -> Command:
         q, dq, valid = self._check_state(q, dq)
         if not valid:
             return self._hold(q)
@@ -126,7 +126,7 @@ class VelocityController(RedundancyController):
         rows = self.rows
         ns = self.nullspace
         N = ns.N
-        tau_v, distances, forces = self._repulsion(t, q, obstacles)
+        tau_v, distances, forces = self.repulsion(t, q, obstacles)
         jl = self._jl
         tau_q = jl.torque(self._ql) if jl is not None and jl.near(self._ql) else None
         f_N = N @ (tau_v if tau_q is None else tau_v + tau_q)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesvd as _gesvd
 
-from elbowroom.control.compiled import dgesvd_lwork
+from elbowroom.control.nullspace_kernel import dgesvd_lwork, nullspace_kernel
 from elbowroom.errors import InputError
 
 
@@ -58,8 +58,6 @@ class NullSpace:
         # The compiled update (numba, r = 1 only; compiled=None: when available).
         self._kernel: Any = None
         if compiled is not False and self.r == 1:
-            from elbowroom.control.compiled import nullspace_kernel
-
             self._kernel = nullspace_kernel()
             if compiled and self._kernel is None:
                 raise InputError(
@@ -73,9 +71,22 @@ class NullSpace:
             self._no_orient = np.zeros(n)
 
     @property
+    def compiled(self) -> bool:
+        """True when the update runs as the compiled kernel (numba, r = 1)."""
+        return self._kernel is not None
+
+    @property
+    def svd_workspace(self) -> tuple[np.ndarray, ...]:
+        """``(ints, jobs, a, s, u, vt)``: the compiled update's LAPACK arguments and scratch
+        (see :func:`~elbowroom.control.nullspace_kernel.nullspace_kernel`), for a kernel that runs
+        the update inside it (the fused step). Only when :attr:`compiled`."""
+        a, s, u, vt = self._scratch
+        return self._ints, self._jobs, a, s, u, vt
+
+    @property
     def sigma_min(self) -> float:
         """The smallest singular value of the last factored ``J`` (computed on demand
-        after an update that did not need it, see :meth:`set_factored`)."""
+        after an update that did not need it, see :meth:`record`)."""
         if self._J_factored is not None:
             s = _gesvd(self._J_factored, compute_uv=0, lwork=self._lwork)[1]
             self._sigma_min = float(s[-1])
@@ -87,10 +98,13 @@ class NullSpace:
         self._sigma_min = float(value)
         self._J_factored = None
 
-    def set_factored(self, sigma_min: float, damping2: float, J: np.ndarray) -> None:
-        """Record an update made elsewhere (the fused step): ``sigma_min`` NaN when it was
-        not computed (no damping was needed), then :attr:`sigma_min` factors ``J`` (m, n)
-        on demand."""
+    def record(
+        self, pinv: np.ndarray, N: np.ndarray, sigma_min: float, damping2: float, J: np.ndarray
+    ) -> None:
+        """Record an update made elsewhere (the fused step; ``N_dot`` written in place):
+        ``pinv`` (n, m), ``N`` (1, n), ``sigma_min`` NaN when it was not computed (no
+        damping was needed), then :attr:`sigma_min` factors ``J`` (m, n) on demand."""
+        self.pinv, self.N = pinv, N
         self.damping2 = damping2
         self._has_prev = True
         if sigma_min == sigma_min:  # not NaN

@@ -64,19 +64,50 @@ def _reference(u: np.ndarray) -> np.ndarray:
 def arm_angle_from_points(S: np.ndarray, E: np.ndarray, W: np.ndarray) -> float:
     """``psi`` [rad] from the shoulder, elbow and wrist positions; 0 when the arm is stretched.
 
-    Plain float arithmetic (it runs every control period).
+    Plain float arithmetic (it runs every control period): :func:`arm_angle_coords`.
     """
-    sx, sy, sz = float(S[0]), float(S[1]), float(S[2])
-    wx, wy, wz = float(W[0]) - sx, float(W[1]) - sy, float(W[2]) - sz
+    return arm_angle_coords(
+        float(S[0]),
+        float(S[1]),
+        float(S[2]),
+        float(E[0]),
+        float(E[1]),
+        float(E[2]),
+        float(W[0]),
+        float(W[1]),
+        float(W[2]),
+        VERTICAL_TOL,
+    )
+
+
+def arm_angle_coords(
+    sx: float,
+    sy: float,
+    sz: float,
+    Ex: float,
+    Ey: float,
+    Ez: float,
+    Wx: float,
+    Wy: float,
+    Wz: float,
+    vertical_tol: float,
+) -> float:
+    """``psi`` [rad] from the coordinates of ``S``, ``E``, ``W`` (0 when the arm is stretched).
+
+    The one source of the formula: called as plain Python by
+    :func:`arm_angle_from_points`, and compiled (numba) for the fused step
+    (:func:`~elbowroom.control.scalar.build_scalar_kernels`), so both give the same numbers.
+    """
+    wx, wy, wz = Wx - sx, Wy - sy, Wz - sz
     L = math.sqrt(wx * wx + wy * wy + wz * wz)
     ux, uy, uz = wx / L, wy / L, wz / L
-    rx, ry, rz = float(E[0]) - sx, float(E[1]) - sy, float(E[2]) - sz
+    rx, ry, rz = Ex - sx, Ey - sy, Ez - sz
     ru = rx * ux + ry * uy + rz * uz
     ex, ey, ez = rx - ru * ux, ry - ru * uy, rz - ru * uz
     if ex * ex + ey * ey + ez * ez < 1e-24:
         return 0.0
-    # Reference: world z, or world x within VERTICAL_TOL of vertical (|z x u| = |(uy, -ux)|).
-    if math.hypot(ux, uy) < VERTICAL_TOL:
+    # Reference: world z, or world x within vertical_tol of vertical (|z x u| = |(uy, -ux)|).
+    if math.hypot(ux, uy) < vertical_tol:
         zu = ux
         vx, vy, vz = 1.0 - zu * ux, -zu * uy, -zu * uz
     else:
