@@ -15,18 +15,15 @@ normal from the obstacle toward the capsule, each (k, m, 3).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from elbowroom.geometry.closest import (
     capsules_distance,
-    core_normal,
     perpendicular,
     segment_box,
     vecdot,
 )
-from elbowroom.geometry.cloud import DEFAULT_SPACING, segments_to_cloud
 from elbowroom.geometry.compiled import (
     _build_batch_sphere_kernel,
     _numba_imports,
@@ -34,13 +31,9 @@ from elbowroom.geometry.compiled import (
 )
 from elbowroom.geometry.shape import Table
 
-if TYPE_CHECKING:
-    from elbowroom.geometry.shapes import PointCloud
-
 __all__ = [
     "capsules_vs_boxes_table",
     "capsules_vs_capsules_table",
-    "capsules_vs_cloud_table",
     "capsules_vs_spheres",
     "capsules_vs_spheres_few",
     "capsules_vs_spheres_table",
@@ -294,27 +287,3 @@ def capsules_vs_boxes_table(
     psw = np.einsum("mlj,kmj->kml", rotations, ps.reshape(k, mb, 3)) + centers[None]
     pbw = np.einsum("mlj,kmj->kml", rotations, pb.reshape(k, mb, 3)) + centers[None]
     return d.reshape(k, mb) - radius[:, None], psw - radius[:, None, None] * nw, pbw, nw
-
-
-def capsules_vs_cloud_table(
-    A: np.ndarray,
-    B: np.ndarray,
-    radius: np.ndarray,
-    cloud: PointCloud,
-    offset: np.ndarray | None = None,
-    spacing: float = DEFAULT_SPACING,
-) -> Table:
-    """Every capsule (k) against one point cloud moved by ``offset`` (3,) [m]: arrays (k,) and (k, 3).
-
-    The cloud is not moved: the capsules are shifted by ``-offset`` instead, so
-    its k-d tree stays valid. An empty cloud gives ``inf`` and NaN rows.
-    """
-    k = A.shape[0]
-    if len(cloud) == 0:
-        nan = np.full((k, 3), np.nan)
-        return np.full(k, np.inf), nan, nan.copy(), nan.copy()
-    o = np.zeros(3) if offset is None else offset
-    dc, idx, foot = segments_to_cloud(A - o, B - o, cloud, spacing)
-    P = cloud.points[idx]
-    n, _ = core_normal(foot, P, B - A, np.zeros((k, 3)))
-    return dc - radius, foot - radius[:, None] * n + o, P + o, n

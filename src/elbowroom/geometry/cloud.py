@@ -1,5 +1,6 @@
-"""Exact distances from segments to large point clouds with a k-d tree.
+"""Point clouds: the :class:`PointCloud` shape and its exact distances to segments (k-d tree).
 
+A :class:`PointCloud` is what a depth camera saw: a set of points, not a surface.
 The cloud's ``cKDTree`` is built once per cloud (:attr:`PointCloud.tree`); a
 query never touches all the points. For a segment of length ``L``, sampled at
 ``n = ceil(L / spacing) + 1`` points (both ends included, spacing
@@ -28,17 +29,25 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from elbowroom.geometry.closest import dot, point_segment
+from elbowroom.errors import InputError
+from elbowroom.geometry.closest import core_normal, dot, point_segment
 from elbowroom.geometry.compiled import CLOUD_BRUTE_PAIRS, cloud_kernel
+from elbowroom.geometry.shape import ArmCapsules, Nearest, Shape, Table
 
-if TYPE_CHECKING:
-    from elbowroom.geometry.shapes import PointCloud
-
-__all__ = ["DEFAULT_SPACING", "capsules_to_cloud_min", "point_to_cloud", "segments_to_cloud"]
+__all__ = [
+    "DEFAULT_SPACING",
+    "PointCloud",
+    "capsules_to_cloud_min",
+    "capsules_vs_cloud_table",
+    "point_to_cloud",
+    "segments_to_cloud",
+]
 
 DEFAULT_SPACING = 0.04
 """Default sample spacing [m] along a segment for :func:`segments_to_cloud`."""
@@ -253,3 +262,154 @@ def segments_to_cloud_fallback(
         if d[i] < best[0]:
             best = (float(d[i]), c, i, f[i].copy())
     return best
+
+
+def capsules_vs_cloud_table(
+    A: np.ndarray,
+    B: np.ndarray,
+    radius: np.ndarray,
+    cloud: PointCloud,
+    offset: np.ndarray | None = None,
+    spacing: float = DEFAULT_SPACING,
+) -> Table:
+    """Every capsule (k) against one point cloud moved by ``offset`` (3,) [m]: arrays (k,) and (k, 3).
+
+    The cloud is not moved: the capsules are shifted by ``-offset`` instead, so
+    its k-d tree stays valid. An empty cloud gives ``inf`` and NaN rows.
+    """
+    k = A.shape[0]
+    if len(cloud) == 0:
+        nan = np.full((k, 3), np.nan)
+        return np.full(k, np.inf), nan, nan.copy(), nan.copy()
+    o = np.zeros(3) if offset is None else offset
+    dc, idx, foot = segments_to_cloud(A - o, B - o, cloud, spacing)
+    P = cloud.points[idx]
+    n, _ = core_normal(foot, P, B - A, np.zeros((k, 3)))
+    return dc - radius, foot - radius[:, None] * n + o, P + o, n
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class PointCloud(Shape):
+    """A set of surface points (N, 3) [m], e.g. what a depth camera saw.
+
+    ``N = 0`` is valid: nothing seen, every distance to it is ``+inf``. A
+    k-d tree (``scipy.spatial.cKDTree``) over the points is built on the first
+    distance query and kept, so build one ``PointCloud`` per sensor frame and
+    query it many times.
+    """
+
+    kind = "cloud"
+
+    points: np.ndarray
+    _tree: Any = field(default=None, init=False, repr=False, compare=False)
+    _centroid: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __init__(self, points: ArrayLike) -> None:
+        object.__setattr__(self, "points", points)
+        object.__setattr__(self, "_tree", None)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        try:
+            pts = np.array(self.points, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(
+                "point_cloud.points", self.points, "expected an (N, 3) array [m]"
+            ) from None
+        if pts.size == 0:
+            pts = pts.reshape(0, 3)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise InputError("point_cloud.points", self.points, "expected an (N, 3) array [m]")
+        if not np.all(np.isfinite(pts)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
+            raise InputError(
+                f"point_cloud.points[{bad}]", pts[bad], "points must be finite (no NaN or inf)"
+            )
+        pts = np.ascontiguousarray(pts)
+        pts.flags.writeable = False
+        object.__setattr__(self, "points", pts)
+        centroid = pts.mean(axis=0) if len(pts) else np.zeros(3)
+        centroid.flags.writeable = False
+        object.__setattr__(self, "_centroid", centroid)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @property
+    def position(self) -> np.ndarray:
+        """Reference point: the centroid (3,) [m] (the origin for an empty cloud)."""
+        c: np.ndarray = self._centroid
+        return c
+
+    @property
+    def tree(self) -> Any:
+        """The ``scipy.spatial.cKDTree`` of the points (built once, on first use)."""
+        if self._tree is None:
+            from scipy.spatial import cKDTree
+
+            object.__setattr__(self, "_tree", cKDTree(self.points))
+        return self._tree
+
+    def translated(self, offset: Any) -> PointCloud:
+        """The same cloud moved by ``offset`` (3,) [m] (a new cloud, a new tree)."""
+        return PointCloud(self.points + np.asarray(offset, dtype=float))
+
+    def bounds(self) -> np.ndarray:
+        """The least and greatest point coordinates (2, 3) [m]; (0, 3) when empty."""
+        if not len(self):
+            return np.zeros((0, 3))
+        return np.array([self.points.min(axis=0), self.points.max(axis=0)])
+
+    @classmethod
+    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
+        """Exact, by k-d tree (:func:`capsules_vs_cloud_table`),
+        one cloud at a time; the clouds are not moved (the capsules are)."""
+        k, m = arm.a.shape[0], len(packed)
+        dist = np.full((k, m), np.inf)
+        pa, po, nrm = (np.full((k, m, 3), np.nan) for _ in range(3))
+        for j, cloud in enumerate(packed):
+            dist[:, j], pa[:, j], po[:, j], nrm[:, j] = capsules_vs_cloud_table(
+                arm.a, arm.b, arm.radius, cloud, offsets[j], arm.cloud_spacing
+            )
+        return dist, pa, po, nrm
+
+    @classmethod
+    def capsules_nearest(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Nearest:
+        """The nearest capsule only (:func:`capsules_to_cloud_min`,
+        which drops the capsules that cannot win); an empty cloud is at ``+inf``, capsule -1."""
+        m = len(packed)
+        dist = np.full(m, np.inf)
+        pa, po, nrm = (np.full((m, 3), np.nan) for _ in range(3))
+        cap = np.full(m, -1, dtype=np.intp)
+        A, B, radius = arm.a, arm.b, arm.radius
+        for j, cloud in enumerate(packed):
+            o = offsets[j]
+            d, c, i, foot = capsules_to_cloud_min(A - o, B - o, radius, cloud, arm.cloud_spacing)
+            if c < 0:
+                continue
+            p = cloud.points[i]
+            n, _ = core_normal(foot, p, B[c] - A[c], np.zeros(3))
+            dist[j], pa[j], po[j], nrm[j], cap[j] = d, foot - radius[c] * n + o, p + o, n, c
+        return dist, pa, po, nrm, cap
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """Points have no area: no ray hits them (the camera projects them instead)."""
+        return np.full(D.shape[0], np.inf)
+
+    def measured_points(self) -> np.ndarray:
+        """The points (N, 3) [m]."""
+        return self.points
+
+    def mujoco_geom(self) -> None:
+        """None: a cloud is a measurement, not a body."""
+        return None
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """``cloud``: ``count`` and ``points`` (at most ``max_points``, evenly subsampled)."""
+        pts = np.asarray(self.points, dtype=float).reshape(-1, 3)
+        if len(pts) > max_points:
+            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
+        return {"kind": "cloud", "count": len(pts), "points": pts}
+
+    def __repr__(self) -> str:
+        return f"PointCloud({len(self)} points)"

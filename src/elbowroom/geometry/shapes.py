@@ -1,4 +1,4 @@
-"""The shapes: spheres, capsules, oriented boxes and point clouds, each answering the shape contract.
+"""The shapes: spheres, capsules, oriented boxes (and point clouds), each answering the shape contract.
 
 Every shape is a :class:`~elbowroom.geometry.shape.Shape` (the contract: what the
 camera, the proximity queries, the MuJoCo scene and the replay ask of a shape)
@@ -10,12 +10,17 @@ read-only, so a shape never changes after it is built.
 Each shape has a reference point :attr:`position` (the centre of a sphere or
 box, the midpoint of a capsule's segment, the centroid of a point cloud):
 obstacle motions move that point, and :meth:`translated` moves the whole shape.
+
+:class:`~elbowroom.geometry.cloud.PointCloud` lives with its k-d tree queries in
+:mod:`elbowroom.geometry.cloud` and is re-exported here. A new shape is one class
+here (see :mod:`elbowroom.geometry.shape` for what it must answer); a convex
+shape may leave its distances to the generic GJK of :mod:`elbowroom.geometry.convex`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,12 +30,10 @@ from elbowroom.errors import InputError
 from elbowroom.geometry.batch import (
     capsules_vs_boxes_table,
     capsules_vs_capsules_table,
-    capsules_vs_cloud_table,
     capsules_vs_spheres,
     capsules_vs_spheres_table,
 )
-from elbowroom.geometry.closest import core_normal
-from elbowroom.geometry.cloud import capsules_to_cloud_min
+from elbowroom.geometry.cloud import PointCloud
 from elbowroom.geometry.raycast import ray_box, ray_capsule, ray_sphere
 from elbowroom.geometry.shape import (
     ArmCapsules,
@@ -49,9 +52,6 @@ __all__ = [
     "PointCloud",
     "Shape",
     "Sphere",
-    "nonnegative",
-    "rotation_matrix",
-    "vec3",
 ]
 
 
@@ -336,130 +336,3 @@ class Box(Shape):
             f"Box(center={self.center.tolist()}, half_extents={self.half_extents.tolist()}, "
             f"rotation={self.R.tolist()})"
         )
-
-
-@dataclass(frozen=True, eq=False, init=False)
-class PointCloud(Shape):
-    """A set of surface points (N, 3) [m], e.g. what a depth camera saw.
-
-    ``N = 0`` is valid: nothing seen, every distance to it is ``+inf``. A
-    k-d tree (``scipy.spatial.cKDTree``) over the points is built on the first
-    distance query and kept, so build one ``PointCloud`` per sensor frame and
-    query it many times.
-    """
-
-    kind = "cloud"
-
-    points: np.ndarray
-    _tree: Any = field(default=None, init=False, repr=False, compare=False)
-    _centroid: Any = field(default=None, init=False, repr=False, compare=False)
-
-    def __init__(self, points: ArrayLike) -> None:
-        object.__setattr__(self, "points", points)
-        object.__setattr__(self, "_tree", None)
-        self.__post_init__()
-
-    def __post_init__(self) -> None:
-        try:
-            pts = np.array(self.points, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(
-                "point_cloud.points", self.points, "expected an (N, 3) array [m]"
-            ) from None
-        if pts.size == 0:
-            pts = pts.reshape(0, 3)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise InputError("point_cloud.points", self.points, "expected an (N, 3) array [m]")
-        if not np.all(np.isfinite(pts)):
-            bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
-            raise InputError(
-                f"point_cloud.points[{bad}]", pts[bad], "points must be finite (no NaN or inf)"
-            )
-        pts = np.ascontiguousarray(pts)
-        pts.flags.writeable = False
-        object.__setattr__(self, "points", pts)
-        centroid = pts.mean(axis=0) if len(pts) else np.zeros(3)
-        centroid.flags.writeable = False
-        object.__setattr__(self, "_centroid", centroid)
-
-    def __len__(self) -> int:
-        return int(self.points.shape[0])
-
-    @property
-    def position(self) -> np.ndarray:
-        """Reference point: the centroid (3,) [m] (the origin for an empty cloud)."""
-        c: np.ndarray = self._centroid
-        return c
-
-    @property
-    def tree(self) -> Any:
-        """The ``scipy.spatial.cKDTree`` of the points (built once, on first use)."""
-        if self._tree is None:
-            from scipy.spatial import cKDTree
-
-            object.__setattr__(self, "_tree", cKDTree(self.points))
-        return self._tree
-
-    def translated(self, offset: Any) -> PointCloud:
-        """The same cloud moved by ``offset`` (3,) [m] (a new cloud, a new tree)."""
-        return PointCloud(self.points + np.asarray(offset, dtype=float))
-
-    def bounds(self) -> np.ndarray:
-        """The least and greatest point coordinates (2, 3) [m]; (0, 3) when empty."""
-        if not len(self):
-            return np.zeros((0, 3))
-        return np.array([self.points.min(axis=0), self.points.max(axis=0)])
-
-    @classmethod
-    def capsules_table(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Table:
-        """Exact, by k-d tree (:func:`~elbowroom.geometry.batch.capsules_vs_cloud_table`),
-        one cloud at a time; the clouds are not moved (the capsules are)."""
-        k, m = arm.a.shape[0], len(packed)
-        dist = np.full((k, m), np.inf)
-        pa, po, nrm = (np.full((k, m, 3), np.nan) for _ in range(3))
-        for j, cloud in enumerate(packed):
-            dist[:, j], pa[:, j], po[:, j], nrm[:, j] = capsules_vs_cloud_table(
-                arm.a, arm.b, arm.radius, cloud, offsets[j], arm.cloud_spacing
-            )
-        return dist, pa, po, nrm
-
-    @classmethod
-    def capsules_nearest(cls, packed: Any, offsets: np.ndarray, arm: ArmCapsules) -> Nearest:
-        """The nearest capsule only (:func:`~elbowroom.geometry.cloud.capsules_to_cloud_min`,
-        which drops the capsules that cannot win); an empty cloud is at ``+inf``, capsule -1."""
-        m = len(packed)
-        dist = np.full(m, np.inf)
-        pa, po, nrm = (np.full((m, 3), np.nan) for _ in range(3))
-        cap = np.full(m, -1, dtype=np.intp)
-        A, B, radius = arm.a, arm.b, arm.radius
-        for j, cloud in enumerate(packed):
-            o = offsets[j]
-            d, c, i, foot = capsules_to_cloud_min(A - o, B - o, radius, cloud, arm.cloud_spacing)
-            if c < 0:
-                continue
-            p = cloud.points[i]
-            n, _ = core_normal(foot, p, B[c] - A[c], np.zeros(3))
-            dist[j], pa[j], po[j], nrm[j], cap[j] = d, foot - radius[c] * n + o, p + o, n, c
-        return dist, pa, po, nrm, cap
-
-    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
-        """Points have no area: no ray hits them (the camera projects them instead)."""
-        return np.full(D.shape[0], np.inf)
-
-    def measured_points(self) -> np.ndarray:
-        """The points (N, 3) [m]."""
-        return self.points
-
-    def mujoco_geom(self) -> None:
-        """None: a cloud is a measurement, not a body."""
-        return None
-
-    def replay_description(self, max_points: int) -> dict[str, Any]:
-        """``cloud``: ``count`` and ``points`` (at most ``max_points``, evenly subsampled)."""
-        pts = np.asarray(self.points, dtype=float).reshape(-1, 3)
-        if len(pts) > max_points:
-            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
-        return {"kind": "cloud", "count": len(pts), "points": pts}
-
-    def __repr__(self) -> str:
-        return f"PointCloud({len(self)} points)"

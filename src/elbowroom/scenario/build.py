@@ -152,22 +152,11 @@ def _initial(scenario: Scenario, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _obstacle(spec: ObstacleSpec, i: int, base_dir: Path | None) -> Obstacle:
-    from elbowroom.geometry.shapes import Box, Capsule, PointCloud, Sphere
-    from elbowroom.robot.description import TransformSpec
     from elbowroom.scene.obstacles import Circle, ConstantVelocity, Obstacle, Static, Waypoints
 
     field = f"obstacles[{i}]"
     try:
-        shape: Any
-        if spec.shape == "sphere":
-            shape = Sphere(spec.center, spec.radius)
-        elif spec.shape == "capsule":
-            shape = Capsule(spec.a, spec.b, spec.radius)
-        elif spec.shape == "box":
-            R = TransformSpec(rpy=spec.rpy).matrix()[:3, :3]
-            shape = Box(spec.center, spec.half_extents, R)
-        else:
-            shape = PointCloud(_cloud_points(spec.points, spec.file, base_dir, field))
+        shape = spec.build(base_dir, field)  # each entry builds its own shape
         m = spec.motion
         motion: Any = None
         if m is not None:
@@ -188,25 +177,6 @@ def _obstacle(spec: ObstacleSpec, i: int, base_dir: Path | None) -> Obstacle:
         where = "motion" if head in ("static", "constant_velocity", "waypoints", "circle") else ""
         path = ".".join(p for p in (field, where, sub) if p)
         raise InputError(path, exc.value, exc.expected) from None
-
-
-def _cloud_points(points: Any, file: str | None, base_dir: Path | None, field: str) -> np.ndarray:
-    if points is not None:
-        return np.asarray(points, dtype=float).reshape(-1, 3)
-    assert file is not None
-    path = Path(file)
-    if base_dir is not None and not path.is_absolute():
-        path = base_dir / path
-    if not path.is_file():
-        raise InputError(f"{field}.file", file, "file not found")
-    try:
-        arr = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, delimiter=None, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{field}.file", file, f"cannot be read ({exc})") from None
-    arr = np.asarray(arr, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise InputError(f"{field}.file", file, f"expected (N, 3) points, got shape {arr.shape}")
-    return arr
 
 
 def _camera(scenario: Scenario) -> Camera | None:

@@ -20,10 +20,11 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 from pydantic import BaseModel, ValidationError
 
 from elbowroom.errors import InputError
+from elbowroom.scenario.sections import MOTION_KINDS, OBSTACLE_SHAPES
 
-_TAG_CHOICES = {
-    "shape": "'sphere', 'capsule', 'box', 'point_cloud'",
-    "kind": "'static', 'constant_velocity', 'waypoints', 'circle'",
+_TAG_CHOICES = {  # from the schema's own unions, so a new shape or motion needs no edit here
+    "shape": ", ".join(f"'{t}'" for t in OBSTACLE_SHAPES),
+    "kind": ", ".join(f"'{t}'" for t in MOTION_KINDS),
 }
 _TAGS = {t.strip(" '") for choices in _TAG_CHOICES.values() for t in choices.split(",")}
 

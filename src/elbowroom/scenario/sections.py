@@ -1,18 +1,23 @@
 """Scenario tables for the scene: obstacle shapes and motions, the camera and its tracker.
 
-Each obstacle entry is a shape (``sphere``, ``capsule``, ``box``, ``point_cloud``)
-with a motion (``static``, ``constant_velocity``, ``waypoints``, ``circle``);
-``[sensor]`` is the depth camera. The objects they describe are built by
-:mod:`elbowroom.scenario.build`.
+Each obstacle entry is a shape (``sphere``, ``capsule``, ``box``,
+``point_cloud``) with a motion (``static``, ``constant_velocity``, ``waypoints``,
+``circle``); ``[sensor]`` is the depth camera. Each obstacle entry builds its own
+shape (``build``); :mod:`elbowroom.scenario.build` makes the obstacles and the
+camera. A new shape is one entry here, added to :data:`ObstacleSpec`.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union, get_args
 
+import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
 from elbowroom.control.config import SensingOptions
+from elbowroom.errors import InputError
+from elbowroom.geometry import shapes
 from elbowroom.scenario.fields import (
     Integer,
     NonNegative,
@@ -82,6 +87,11 @@ class _ObstacleBase(Section):
     name: str = ""
     motion: Motion | None = None
 
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        """The shape this entry describes (files relative to ``base_dir``; ``field``
+        names the entry in errors)."""
+        raise NotImplementedError
+
 
 class SphereObstacle(_ObstacleBase):
     """A sphere: ``center`` [m], ``radius`` [m]."""
@@ -89,6 +99,9 @@ class SphereObstacle(_ObstacleBase):
     shape: Literal["sphere"]
     center: Vec3
     radius: Positive
+
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        return shapes.Sphere(self.center, self.radius)
 
 
 class CapsuleObstacle(_ObstacleBase):
@@ -99,6 +112,9 @@ class CapsuleObstacle(_ObstacleBase):
     b: Vec3
     radius: Positive
 
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        return shapes.Capsule(self.a, self.b, self.radius)
+
 
 class BoxObstacle(_ObstacleBase):
     """An oriented box: ``center``, ``half_extents`` [m], ``rpy`` [rad] (``Rz Ry Rx``)."""
@@ -107,6 +123,12 @@ class BoxObstacle(_ObstacleBase):
     center: Vec3
     half_extents: PositiveVec3
     rpy: Vec3 = (0.0, 0.0, 0.0)
+
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        from elbowroom.robot.description import TransformSpec
+
+        R = TransformSpec(rpy=self.rpy).matrix()[:3, :3]
+        return shapes.Box(self.center, self.half_extents, R)
 
 
 class PointCloudObstacle(_ObstacleBase):
@@ -122,11 +144,47 @@ class PointCloudObstacle(_ObstacleBase):
             raise issue("points", "give points or a file, not both")
         return self
 
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        if self.points is not None:
+            return shapes.PointCloud(np.asarray(self.points, dtype=float).reshape(-1, 3))
+        return shapes.PointCloud(_cloud_file(self.file, base_dir, field))
+
+
+def _cloud_file(file: Any, base_dir: Path | None, field: str) -> np.ndarray:
+    """Points (N, 3) [m] from a ``.npy`` file or a text file of 3 columns."""
+    path = Path(file)
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    if not path.is_file():
+        raise InputError(f"{field}.file", file, "file not found")
+    try:
+        arr = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, delimiter=None, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{field}.file", file, f"cannot be read ({exc})") from None
+    arr = np.asarray(arr, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{field}.file", file, f"expected (N, 3) points, got shape {arr.shape}")
+    return arr
+
 
 ObstacleSpec = Annotated[
-    Union[SphereObstacle, CapsuleObstacle, BoxObstacle, PointCloudObstacle],  # noqa: UP007
+    Union[  # noqa: UP007
+        SphereObstacle, CapsuleObstacle, BoxObstacle, PointCloudObstacle
+    ],
     Field(discriminator="shape"),
 ]
+
+
+def _tags(spec: Any, key: str) -> tuple[str, ...]:
+    """The values of the discriminator ``key`` of a discriminated union, in order."""
+    members = get_args(get_args(spec)[0])
+    return tuple(get_args(m.model_fields[key].annotation)[0] for m in members)
+
+
+OBSTACLE_SHAPES = _tags(ObstacleSpec, "shape")
+"""The ``shape`` values of an obstacle entry (``sphere``, ``capsule``, ...)."""
+MOTION_KINDS = _tags(Motion, "kind")
+"""The ``kind`` values of a motion (``static``, ``constant_velocity``, ...)."""
 
 
 _TR = TrackerOptions()

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from elbowroom.errors import InputError
-from elbowroom.geometry.shapes import vec3
+from elbowroom.geometry.shape import vec3
 
 __all__ = ["Circle", "ConstantVelocity", "Motion", "Static", "Waypoints"]
 

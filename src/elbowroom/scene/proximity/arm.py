@@ -37,7 +37,7 @@ def capsule_on_link(robot: Robot, link: int | str, a: Any, b: Any, radius: float
 
     ``a``, ``b`` (3,) [m] in the frame of ``link`` (index or name), ``radius`` [m] >= 0.
     """
-    from elbowroom.geometry.shapes import nonnegative, vec3
+    from elbowroom.geometry.shape import nonnegative, vec3
 
     li = robot.link_index(link)
     frame = robot.model.frames[robot._link_frames[li]]
