@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.formulas import point_wrench, repulsive_magnitude
 from elbowroom.control.nullspace_kernel import build_nullspace_kernel
 from elbowroom.jit import jit, numba_enabled
 
@@ -44,6 +45,12 @@ def build_repulsion_kernel() -> Any:
     """The compiled repulsion kernel."""
     import math
 
+    global _magnitude, _wrench
+    _magnitude = jit("float64(float64, float64, float64, float64, float64)")(repulsive_magnitude)
+    _wrench = jit(
+        "UniTuple(float64, 6)(float64, float64, float64, float64, float64, float64, float64)"
+    )(point_wrench)
+
     @jit(
         "void(float64[:], float64[:, :], float64[:, :], intp[:], float64[:, :], "
         "float64[:, ::1], float64, float64, float64, float64, float64[::1], float64[::1])"
@@ -55,21 +62,13 @@ def build_repulsion_kernel() -> Any:
             tau[i] = 0.0
         for j in range(d.shape[0]):
             x = d[j]
-            f = 0.0
-            if math.isfinite(x):
-                if x >= d_safe:
-                    f = 0.0
-                elif x <= d_lim:
-                    f = f_max
-                else:
-                    f = K * (1.0 / x - 1.0 / d_safe)
+            f = _magnitude(x, K, f_max, d_safe, d_lim) if math.isfinite(x) else 0.0
             forces[j] = f
             if f <= 0.0:
                 continue
-            Fx, Fy, Fz = f * normal[j, 0], f * normal[j, 1], f * normal[j, 2]
-            px, py, pz = point[j, 0], point[j, 1], point[j, 2]
-            w0, w1, w2 = Fx, Fy, Fz
-            w3, w4, w5 = py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx
+            w0, w1, w2, w3, w4, w5 = _wrench(
+                f, normal[j, 0], normal[j, 1], normal[j, 2], point[j, 0], point[j, 1], point[j, 2]
+            )
             row = joint[j]
             for i in range(n):
                 v = (
@@ -89,6 +88,8 @@ def build_repulsion_kernel() -> Any:
 #: numba keys its disk cache on the pickled closure, and a dispatcher pickles afresh in
 #: every process.
 _update: Any = None
+_magnitude: Any = None
+_wrench: Any = None
 _accelerate: Any = None
 _spheres_few: Any = None
 _repulse: Any = None

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import dgesvd as _gesvd
 
+from elbowroom.control.formulas import damping2
 from elbowroom.control.nullspace_kernel import dgesvd_lwork, nullspace_kernel
 from elbowroom.errors import InputError
 
@@ -131,9 +132,7 @@ class NullSpace:
         if info != 0:  # LAPACK did not converge (never seen on finite input)
             U, s, Vt = np.linalg.svd(J)
         smin = float(s[-1])
-        lam2 = 0.0
-        if smin < self.eps:
-            lam2 = (1.0 - (smin / self.eps) ** 2) * self.lambda_max2
+        lam2 = damping2(smin, self.eps, self.lambda_max2)
         self.sigma_min, self.damping2 = smin, lam2
         inv = s / (s * s + lam2)
         self.pinv = (Vt[: self.m].T * inv) @ U.T

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.formulas import damping2
 from elbowroom.jit import jit, numba_enabled
 
 __all__ = ["DGESVD_SYMBOL", "build_nullspace_kernel", "dgesvd_lwork", "nullspace_kernel"]
@@ -26,6 +27,8 @@ __all__ = ["DGESVD_SYMBOL", "build_nullspace_kernel", "dgesvd_lwork", "nullspace
 #: by an address, so that it can be cached on disk (a module global: numba keys its
 #: disk cache on the pickled closure, and an external function pickles afresh).
 _dgesvd: Any = None
+#: :func:`~elbowroom.control.formulas.damping2` compiled (a module global likewise).
+_damping2: Any = None
 
 
 def dgesvd_lwork(m: int, n: int) -> int:
@@ -64,11 +67,12 @@ def _lapack_dgesvd() -> Any:
 @functools.cache
 def build_nullspace_kernel() -> Any:
     """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
-    global _dgesvd
+    global _dgesvd, _damping2
     if _dgesvd is None:
         _dgesvd = _lapack_dgesvd()
         if _dgesvd is None:
             return None
+    _damping2 = jit("float64(float64, float64, float64)")(damping2)
 
     @jit(
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
@@ -127,9 +131,7 @@ def build_nullspace_kernel() -> Any:
         if info != 0:
             return info
         smin = s[m - 1]
-        lam2 = 0.0
-        if smin < eps:
-            lam2 = (1.0 - (smin / eps) ** 2) * lambda_max2
+        lam2 = _damping2(smin, eps, lambda_max2)
         out[0] = smin
         out[1] = lam2
         # pinv = (Vt[:m].T * inv) @ U.T,  inv = s / (s^2 + lambda^2)

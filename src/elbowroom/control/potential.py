@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, overload
 
 import numpy as np
 
+from elbowroom.control.formulas import repulsive_magnitude
 from elbowroom.errors import InputError
 
 if TYPE_CHECKING:
@@ -113,11 +114,7 @@ class RepulsiveLaw:
             x = float(d)
             if x != x:
                 raise InputError("d", d, "distance must not be NaN [m]")
-            if x >= d_safe:
-                return 0.0
-            if x <= d_lim:
-                return f_max
-            return K * (1.0 / x - 1.0 / d_safe)
+            return repulsive_magnitude(x, K, f_max, d_safe, d_lim)
         arr = _distances(d)
         with np.errstate(divide="ignore"):
             mid = K * (1.0 / arr - 1.0 / d_safe)

@@ -27,6 +27,7 @@ from elbowroom.control.compiled import (
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.disturbance import MomentumObserver
 from elbowroom.control.emergency import EmergencyState
+from elbowroom.control.formulas import point_wrench
 from elbowroom.control.jointlimits import JointLimitTerm
 from elbowroom.control.monitoring import EmergencyMonitoring
 from elbowroom.control.nullspace import NullSpace
@@ -395,8 +396,7 @@ class RedundancyController(EmergencyMonitoring, Controller):
             forces[j] = f
             nx, ny, nz = prox.normal[j].tolist()
             px, py, pz = prox.point_arm[j].tolist()
-            Fx, Fy, Fz = f * nx, f * ny, f * nz
-            wrench = np.array((Fx, Fy, Fz, py * Fz - pz * Fy, pz * Fx - px * Fz, px * Fy - py * Fx))
+            wrench = np.array(point_wrench(f, nx, ny, nz, px, py, pz))
             tau_j = (wrench @ self._data.J) * self.geometry._support[int(prox.joint[j])]
             tau_v = tau_j if tau_v is None else tau_v + tau_j
         return (self._zero.copy() if tau_v is None else tau_v), d, np.array(forces)
