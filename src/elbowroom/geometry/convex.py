@@ -6,19 +6,18 @@ A convex set ``K`` is described by its support function ``s_K(u)``: a point of
 - Separated sets: the Gilbert-Johnson-Keerthi iteration on the Minkowski
   difference ``C = A - B``: ``v`` is the point of the current simplex nearest to
   the origin, the next vertex is ``w = s_A(-v) - s_B(v)``; it stops when
-  ``|v|^2 - v.w <= 1e-12 |v|^2`` (``|v|`` is then the distance to a relative
-  1e-12, as ``v.w / |v|`` bounds it from below). The simplex's barycentric
+  ``|v| - v.w / |v| <= 1e-10`` m (``v.w / |v|`` bounds the distance from below,
+  ``|v|`` from above). The simplex's barycentric
   weights give the witness points on ``A`` and on ``B``.
 - Overlapping sets: the penetration depth ``min_|u|=1 [u.s_B(u) - u.s_A(-u)]``
   (the shortest translation of ``A`` that separates them) by a search over
-  directions: 256 evenly spread directions, then a local search with a halving
-  step down to 1e-9 rad. Exact for polytopes when the minimum is at a sampled
-  face normal, to about 1e-9 m otherwise; the witness points are where ``A``,
+  directions: 128 evenly spread directions, then a local search with a halving
+  step down to 1e-8 rad (the depth's error is second order in the angle); the witness points are where ``A``,
   moved out along the normal by the depth, touches ``B``.
 
 Capsules (the arm's links) are their segment's set grown by the radius:
-``d = d(segment, K) - r``. Cost: tens of microseconds per pair in Python, so this
-is the fallback that makes a new convex shape work; shapes on the hot path keep
+``d = d(segment, K) - r``. Cost: about a millisecond per pair in Python (ten
+or twenty iterations), so this is the fallback that makes a new convex shape work; shapes on the hot path keep
 closed forms (:mod:`elbowroom.geometry.closest`, :mod:`elbowroom.geometry.batch`).
 """
 
@@ -35,12 +34,19 @@ __all__ = ["capsules_vs_convex_table", "convex_distance", "segment_support"]
 
 Support = Callable[[np.ndarray], np.ndarray]
 
-_REL_TOL = 1e-12
+_TOL = 1e-10
+"""GJK stops when ``|v|`` is within this [m] of the distance's lower bound."""
 _MAX_ITER = 128
+# The faces of a simplex of n vertices, those with the newest vertex (n - 1) first: the
+# nearest point lies on one of them (GJK's invariant); the others are for rounding.
 _SUBSETS = {
-    n: [s for r in range(1, n + 1) for s in itertools.combinations(range(n), r)]
+    n: sorted(
+        (s for r in range(1, n + 1) for s in itertools.combinations(range(n), r)),
+        key=lambda s, n=n: n - 1 not in s,
+    )
     for n in range(1, 5)
 }
+_NEWEST = {n: sum(1 for s in _SUBSETS[n] if n - 1 in s) for n in _SUBSETS}
 
 
 def segment_support(a: np.ndarray, b: np.ndarray) -> Support:
@@ -48,30 +54,56 @@ def segment_support(a: np.ndarray, b: np.ndarray) -> Support:
     return lambda u: a if float(u @ a) >= float(u @ b) else b
 
 
+def _solve(G: list[list[float]], r: list[float]) -> list[float] | None:
+    """``G x = r`` for a 1x1, 2x2 or 3x3 ``G`` by Cramer's rule; None when singular."""
+    n = len(r)
+    if n == 1:
+        return [r[0] / G[0][0]] if G[0][0] > 1e-300 else None
+    if n == 2:
+        det = G[0][0] * G[1][1] - G[0][1] * G[1][0]
+        if abs(det) <= 1e-24 * max(1e-300, G[0][0] * G[1][1]):
+            return None
+        return [(r[0] * G[1][1] - G[0][1] * r[1]) / det, (G[0][0] * r[1] - r[0] * G[1][0]) / det]
+    (a, b, c), (d, e, f), (g, h, k) = G
+    det = a * (e * k - f * h) - b * (d * k - f * g) + c * (d * h - e * g)
+    if abs(det) <= 1e-24 * max(1e-300, a * e * k):
+        return None
+    x0, x1, x2 = r
+    return [
+        (x0 * (e * k - f * h) - b * (x1 * k - f * x2) + c * (x1 * h - e * x2)) / det,
+        (a * (x1 * k - f * x2) - x0 * (d * k - f * g) + c * (d * x2 - x1 * g)) / det,
+        (a * (e * x2 - x1 * h) - b * (d * x2 - x1 * g) + x0 * (d * h - e * g)) / det,
+    ]
+
+
 def _nearest_on_simplex(W: list[np.ndarray]) -> tuple[np.ndarray, list[int], np.ndarray]:
     """The point of ``conv(W)`` nearest to the origin, the vertices of the face that
     holds it and its barycentric weights: the least of the affine projections onto
-    every face whose weights are all positive (the nearest point is one of them)."""
-    best: tuple[float, list[int], np.ndarray, np.ndarray] | None = None
-    for sub in _SUBSETS[len(W)]:
-        P = np.array([W[i] for i in sub])
+    every face whose weights are all positive (the nearest point is one of them).
+    Plain floats: a handful of numbers, where numpy's calls would cost more."""
+    P = [w.tolist() for w in W]
+    best_vv = math.inf
+    best: tuple[list[int], list[float], list[float]] = ([0], [1.0], P[0])
+    for count, sub in enumerate(_SUBSETS[len(P)]):
+        if count == _NEWEST[len(P)] and best_vv < math.inf:
+            break  # a face with the newest vertex holds the nearest point
+        p0 = P[sub[0]]
         if len(sub) == 1:
-            lam = np.ones(1)
+            lam, v = [1.0], p0
         else:
-            E = (P[1:] - P[0]).T  # (3, s - 1)
-            G = E.T @ E
-            if abs(np.linalg.det(G)) <= 1e-24 * max(1.0, float(np.abs(G).max()) ** len(sub)):
+            E = [[P[i][x] - p0[x] for x in range(3)] for i in sub[1:]]
+            G = [[sum(ei[x] * ej[x] for x in range(3)) for ej in E] for ei in E]
+            mu = _solve(G, [-sum(ei[x] * p0[x] for x in range(3)) for ei in E])
+            if mu is None:
                 continue
-            mu = np.linalg.solve(G, -E.T @ P[0])
-            lam = np.concatenate(([1.0 - mu.sum()], mu))
-            if np.any(lam <= 0.0):
+            lam = [1.0 - sum(mu), *mu]
+            if min(lam) <= 0.0:
                 continue
-        v = lam @ P
-        vv = float(v @ v)
-        if best is None or vv < best[0]:
-            best = (vv, list(sub), lam, v)
-    assert best is not None  # a single vertex is always a candidate
-    return best[3], best[1], best[2]
+            v = [p0[x] + sum(m * ei[x] for m, ei in zip(mu, E, strict=True)) for x in range(3)]
+        vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        if vv < best_vv:
+            best_vv, best = vv, (list(sub), lam, v)
+    return np.array(best[2]), best[0], np.array(best[1])
 
 
 def _gjk(sa: Support, sb: Support, v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -86,7 +118,8 @@ def _gjk(sa: Support, sb: Support, v: np.ndarray) -> tuple[float, np.ndarray, np
         pa, pb = sa(-v), sb(v)
         w = pa - pb
         vv = float(v @ v)
-        if W and (vv - float(v @ w) <= _REL_TOL * vv or any(np.array_equal(w, x) for x in W)):
+        gap = vv - float(v @ w)  # |v| (|v| - lower bound on the distance)
+        if W and (gap <= _TOL * math.sqrt(vv) or any(np.array_equal(w, x) for x in W)):
             break
         W.append(w)
         PA.append(pa)
@@ -108,7 +141,7 @@ def _fibonacci(n: int) -> np.ndarray:
     return np.stack((r * np.cos(phi), r * np.sin(phi), z), axis=1)
 
 
-_DIRECTIONS = _fibonacci(256)
+_DIRECTIONS = _fibonacci(128)
 
 
 def _penetration(sa: Support, sb: Support) -> tuple[float, np.ndarray]:
@@ -121,7 +154,7 @@ def _penetration(sa: Support, sb: Support) -> tuple[float, np.ndarray]:
     k = int(np.argmin(vals))
     u, best = _DIRECTIONS[k].copy(), vals[k]
     step = 0.2
-    while step > 1e-9:
+    while step > 1e-8:
         e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(u, e1)
