@@ -24,6 +24,7 @@ from elbowroom.robot import (
     Robot,
     load_robot,
 )
+from elbowroom.scenario import load_scenario, run_scenario
 from elbowroom.scene.camera import Camera
 from elbowroom.scene.obstacles import (
     Circle,
@@ -45,8 +46,7 @@ from elbowroom.trajectory import (
     plan_path,
     retime,
 )
-
-__version__ = "0.1.0.dev0"
+from elbowroom.version import __version__
 
 __all__ = [
     "ArmGeometry",
@@ -85,6 +85,7 @@ __all__ = [
     "check_limits",
     "distance",
     "load_robot",
+    "load_scenario",
     "make_controller",
     "plan_arc",
     "plan_joint",
@@ -92,4 +93,5 @@ __all__ = [
     "plan_path",
     "repulsive_force",
     "retime",
+    "run_scenario",
 ]

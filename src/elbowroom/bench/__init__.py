@@ -284,7 +284,7 @@ def run_bench(
         scale: multiply every repetition count (default: ``ELBOWROOM_BENCH_SCALE`` or 1).
         progress: called with a short line before each measurement.
     """
-    from elbowroom import __version__
+    from elbowroom.version import __version__
     from elbowroom.bench.machine import machine_info
 
     cfg = settings(quick, scale)

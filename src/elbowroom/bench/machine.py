@@ -65,7 +65,7 @@ def _version(dist: str) -> str | None:
 
 def machine_info() -> dict[str, Any]:
     """The machine and software the benchmark runs on, for the JSON document."""
-    from elbowroom import __version__
+    from elbowroom.version import __version__
     from elbowroom.geometry.compiled import numba_enabled
 
     usable: int | None

@@ -286,7 +286,7 @@ def report_html(
         raise InputError("metrics.json", str(mpath), f"is not valid JSON ({exc})") from None
     if not isinstance(metrics, dict):
         raise InputError("metrics.json", str(mpath), "expected a JSON object")
-    from elbowroom import __version__
+    from elbowroom.version import __version__
 
     runs = _variants(metrics)
     meta = _npz_meta(d / "timeseries.npz")

@@ -385,7 +385,7 @@ def replay_data(
     fmax = max(float(v.pop("_fmax")) for v in variants)
     hints = [v.pop("_hint") for v in variants]
     size = float(np.linalg.norm(hi - lo))
-    from elbowroom import __version__
+    from elbowroom.version import __version__
 
     az, el = view if view is not None else _auto_view(hints, 0.5 * (lo + hi))
     duration = max(float(np.frombuffer(base64.b64decode(v["t"]), "<f4")[-1]) for v in variants)

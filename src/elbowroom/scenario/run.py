@@ -134,7 +134,7 @@ def new_run_dir(root: str | Path = "runs", name: str = "run") -> Path:
 
 
 def _document(scenario: Scenario, plant: str | None, runs: dict[str, VariantRun]) -> dict[str, Any]:
-    from elbowroom import __version__
+    from elbowroom.version import __version__
 
     head: dict[str, Any] = {
         "scenario": scenario.name,

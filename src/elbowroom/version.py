@@ -1,0 +1,3 @@
+"""The package's version (kept equal to ``pyproject.toml``'s; a test checks it)."""
+
+__version__ = "0.1.0.dev0"
