@@ -37,15 +37,16 @@ Support = Callable[[np.ndarray], np.ndarray]
 _TOL = 1e-10
 """GJK stops when ``|v|`` is within this [m] of the distance's lower bound."""
 _MAX_ITER = 128
+
+
 # The faces of a simplex of n vertices, those with the newest vertex (n - 1) first: the
 # nearest point lies on one of them (GJK's invariant); the others are for rounding.
-_SUBSETS = {
-    n: sorted(
-        (s for r in range(1, n + 1) for s in itertools.combinations(range(n), r)),
-        key=lambda s, n=n: n - 1 not in s,
-    )
-    for n in range(1, 5)
-}
+def _faces(n: int) -> list[tuple[int, ...]]:
+    every = [s for r in range(1, n + 1) for s in itertools.combinations(range(n), r)]
+    return [s for s in every if n - 1 in s] + [s for s in every if n - 1 not in s]
+
+
+_SUBSETS = {n: _faces(n) for n in range(1, 5)}
 _NEWEST = {n: sum(1 for s in _SUBSETS[n] if n - 1 in s) for n in _SUBSETS}
 
 
