@@ -99,7 +99,7 @@ CATALOGUE = [
     (["obstacles[0].motion={kind='static', speed=1}"], "obstacles[0].motion.speed: unknown key; known: kind, position"),
     (["sim.plant=bullet"], "sim.plant: expected 'mujoco' or 'ideal', got 'bullet'"),
     (["sim.plant=ideal", "sim.integrator=implicit"], "sim.integrator: the ideal plant integrates with one of RK4, Euler"),
-    (["obstacles[0].shape=cube"], "obstacles[0].shape: expected one of 'sphere', 'capsule', 'box', 'point_cloud', got 'cube'"),
+    (["obstacles[0].shape=cube"], "obstacles[0].shape: expected one of 'sphere', 'capsule', 'box', 'cylinder', 'point_cloud', got 'cube'"),
     (["obstacles[0]={center=[1,1,1]}"], "obstacles[0].shape: required key is missing"),
     (["obstacles[0].center=[0,0]"], "obstacles[0].center: expected 3 numbers [x, y, z], got [0, 0]"),
     (["obstacles[0].center=[0,0,nan]"], "obstacles[0].center: must be a finite number"),

@@ -1,4 +1,4 @@
-"""The shapes: spheres, capsules, oriented boxes (and point clouds), each answering the shape contract.
+"""The shapes: spheres, capsules, oriented boxes, cylinders (and point clouds), each answering the shape contract.
 
 Every shape is a :class:`~elbowroom.geometry.shape.Shape` (the contract: what the
 camera, the proximity queries, the MuJoCo scene and the replay ask of a shape)
@@ -13,8 +13,9 @@ obstacle motions move that point, and :meth:`translated` moves the whole shape.
 
 :class:`~elbowroom.geometry.cloud.PointCloud` lives with its k-d tree queries in
 :mod:`elbowroom.geometry.cloud` and is re-exported here. A new shape is one class
-here (see :mod:`elbowroom.geometry.shape` for what it must answer); a convex
-shape may leave its distances to the generic GJK of :mod:`elbowroom.geometry.convex`.
+here (see :mod:`elbowroom.geometry.shape` for what it must answer):
+:class:`Cylinder` is the example of a convex shape that leaves its distances to
+the generic GJK of :mod:`elbowroom.geometry.convex`.
 """
 
 from __future__ import annotations
@@ -33,8 +34,9 @@ from elbowroom.geometry.batch import (
     capsules_vs_spheres,
     capsules_vs_spheres_table,
 )
+from elbowroom.geometry.closest import perpendicular
 from elbowroom.geometry.cloud import PointCloud
-from elbowroom.geometry.raycast import ray_box, ray_capsule, ray_sphere
+from elbowroom.geometry.raycast import T_MIN, ray_box, ray_capsule, ray_sphere
 from elbowroom.geometry.shape import (
     ArmCapsules,
     MjGeom,
@@ -49,6 +51,7 @@ from elbowroom.geometry.shape import (
 __all__ = [
     "Box",
     "Capsule",
+    "Cylinder",
     "PointCloud",
     "Shape",
     "Sphere",
@@ -335,4 +338,136 @@ class Box(Shape):
         return (
             f"Box(center={self.center.tolist()}, half_extents={self.half_extents.tolist()}, "
             f"rotation={self.R.tolist()})"
+        )
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class Cylinder(Shape):
+    """A solid circular cylinder: ``center`` (3,) [m], ``radius`` > 0 [m], ``half_length``
+    > 0 [m] along the unit ``axis`` (3,) (normalized when built; default ``+z``).
+
+    A world point ``p`` is inside when ``|(p - c).u| <= half_length`` and
+    ``|(p - c) - ((p - c).u) u| <= radius``. Its distances to the arm's capsules
+    come from its support function (:mod:`elbowroom.geometry.convex`, GJK); the
+    camera casts rays at it in closed form.
+    """
+
+    center: np.ndarray
+    radius: float
+    half_length: float
+    axis: np.ndarray
+
+    kind = "cylinder"
+    convex = True
+
+    def __init__(
+        self,
+        center: ArrayLike,
+        radius: float,
+        half_length: float,
+        axis: ArrayLike = (0.0, 0.0, 1.0),
+    ) -> None:
+        c = vec3(center, "cylinder.center")
+        r = nonnegative(radius, "cylinder.radius")
+        h = nonnegative(half_length, "cylinder.half_length")
+        u = np.array(vec3(axis, "cylinder.axis", "a direction (3,)"))
+        n = math.sqrt(float(u @ u))
+        if r <= 0.0:
+            raise InputError("cylinder.radius", radius, "must be > 0 [m]")
+        if h <= 0.0:
+            raise InputError("cylinder.half_length", half_length, "must be > 0 [m]")
+        if n < 1e-9:
+            raise InputError("cylinder.axis", axis, "must be a nonzero direction")
+        u = u / n
+        u.flags.writeable = False
+        for name, value in (("center", c), ("radius", r), ("half_length", h), ("axis", u)):
+            object.__setattr__(self, name, value)
+
+    @property
+    def position(self) -> np.ndarray:
+        """Reference point: the centre (3,) [m]."""
+        return self.center
+
+    def translated(self, offset: Any) -> Cylinder:
+        """The same cylinder moved by ``offset`` (3,) [m]."""
+        c = self.center + np.asarray(offset, dtype=float)
+        return Cylinder(c, self.radius, self.half_length, self.axis)
+
+    def bounds(self) -> np.ndarray:
+        """``center -+ (h |u_i| + r sqrt(1 - u_i^2))`` per axis (2, 3) [m]."""
+        u = self.axis
+        e = self.half_length * np.abs(u) + self.radius * np.sqrt(np.maximum(1.0 - u * u, 0.0))
+        return np.array([self.center - e, self.center + e])
+
+    def support(self, direction: np.ndarray) -> np.ndarray:
+        """The end cap's rim point farthest along ``d``: ``c + h sign(d.u) u + r d_perp / |d_perp|``."""
+        u = self.axis
+        du = float(direction @ u)
+        radial = direction - du * u
+        return (
+            self.center
+            + (self.half_length if du >= 0.0 else -self.half_length) * u
+            + (self.radius * _unit(radial))
+        )
+
+    def ray_cast(self, o: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """First hit: the ray's interval inside the end slabs ``|z| <= h`` met with its
+        interval inside the side ``|x_perp| <= r`` (a quadratic in ``t``)."""
+        u, h, r = self.axis, self.half_length, self.radius
+        m = o - self.center
+        mz = float(m @ u)
+        dz = D @ u
+        mp = m - mz * u
+        Dp = D - dz[:, None] * u
+        A = np.einsum("pi,pi->p", Dp, Dp)
+        B = Dp @ mp
+        C = float(mp @ mp) - r * r
+        disc = B * B - A * C
+        root = np.sqrt(np.maximum(disc, 0.0))
+        axial = A <= 1e-18
+        A_ = np.where(axial, 1.0, A)
+        inside_side = C <= 0.0
+        side_lo = np.where(axial, -np.inf if inside_side else np.inf, (-B - root) / A_)
+        side_hi = np.where(axial, np.inf if inside_side else -np.inf, (-B + root) / A_)
+        side_lo = np.where(axial | (disc >= 0.0), side_lo, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-h - mz) / dz
+            t2 = (h - mz) / dz
+        flat = dz == 0.0
+        in_slab = abs(mz) <= h
+        slab_lo = np.where(flat, -np.inf if in_slab else np.inf, np.minimum(t1, t2))
+        slab_hi = np.where(flat, np.inf if in_slab else -np.inf, np.maximum(t1, t2))
+        lo = np.maximum(side_lo, slab_lo)
+        hi = np.minimum(side_hi, slab_hi)
+        t = np.where(lo > T_MIN, lo, hi)
+        return np.where((lo <= hi) & (t > T_MIN), t, np.inf)
+
+    @property
+    def R(self) -> np.ndarray:
+        """A rotation (3, 3) whose third column is the axis (the cylinder's own frame)."""
+        x = perpendicular(self.axis)
+        y = np.cross(self.axis, x)
+        return np.column_stack((x, y, self.axis))
+
+    def mujoco_geom(self) -> MjGeom:
+        """A MuJoCo cylinder (``size = (radius, half_length)``, along the geom's ``z``)."""
+        return MjGeom("cylinder", (self.radius, self.half_length, 0.0), rotation=self.R)
+
+    def replay_description(self, max_points: int) -> dict[str, Any]:
+        """Drawn as points on its surface (``cloud``): rings on the side and on both caps."""
+        theta = np.linspace(0.0, 2.0 * math.pi, 48, endpoint=False)
+        ring = np.column_stack((np.cos(theta), np.sin(theta)))
+        R, r, h = self.R, self.radius, self.half_length
+        local = [np.column_stack((r * ring, np.full(48, z))) for z in np.linspace(-h, h, 12)]
+        for z in (-h, h):
+            local += [np.column_stack((f * r * ring, np.full(48, z))) for f in (0.25, 0.5, 0.75)]
+        pts = self.center + np.vstack(local) @ R.T
+        if len(pts) > max_points:
+            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
+        return {"kind": "cloud", "count": len(pts), "points": pts}
+
+    def __repr__(self) -> str:
+        return (
+            f"Cylinder(center={self.center.tolist()}, radius={self.radius}, "
+            f"half_length={self.half_length}, axis={self.axis.tolist()})"
         )

@@ -1,6 +1,6 @@
 """Scenario tables for the scene: obstacle shapes and motions, the camera and its tracker.
 
-Each obstacle entry is a shape (``sphere``, ``capsule``, ``box``,
+Each obstacle entry is a shape (``sphere``, ``capsule``, ``box``, ``cylinder``,
 ``point_cloud``) with a motion (``static``, ``constant_velocity``, ``waypoints``,
 ``circle``); ``[sensor]`` is the depth camera. Each obstacle entry builds its own
 shape (``build``); :mod:`elbowroom.scenario.build` makes the obstacles and the
@@ -131,6 +131,19 @@ class BoxObstacle(_ObstacleBase):
         return shapes.Box(self.center, self.half_extents, R)
 
 
+class CylinderObstacle(_ObstacleBase):
+    """A solid cylinder: ``center`` [m], ``radius`` [m], ``half_length`` [m] along ``axis``."""
+
+    shape: Literal["cylinder"]
+    center: Vec3
+    radius: Positive
+    half_length: Positive
+    axis: Vec3 = (0.0, 0.0, 1.0)
+
+    def build(self, base_dir: Path | None, field: str) -> shapes.Shape:
+        return shapes.Cylinder(self.center, self.radius, self.half_length, self.axis)
+
+
 class PointCloudObstacle(_ObstacleBase):
     """Points [m]: inline ``points`` or a ``file`` (``.npy``, or text with 3 columns)."""
 
@@ -169,7 +182,7 @@ def _cloud_file(file: Any, base_dir: Path | None, field: str) -> np.ndarray:
 
 ObstacleSpec = Annotated[
     Union[  # noqa: UP007
-        SphereObstacle, CapsuleObstacle, BoxObstacle, PointCloudObstacle
+        SphereObstacle, CapsuleObstacle, BoxObstacle, CylinderObstacle, PointCloudObstacle
     ],
     Field(discriminator="shape"),
 ]
