@@ -143,6 +143,26 @@ def build_proximity_repulsion_kernel() -> Any:
     return query_repulse
 
 
+def acceleration_law(
+    kp: np.ndarray,
+    kd: np.ndarray,
+    selfmotion: Any,
+    dt: float,
+) -> np.ndarray:
+    """The acceleration kernel's constants as one array: ``[k_v, first_order, has_spring,
+    dt, K_P (m), K_D (m), M_N^-1 (r r), D (r r), K_N (r r)]``, ``D`` the damping
+    ``D_N`` or, first order, ``D_N^-1`` (``selfmotion``: a
+    :class:`~elbowroom.control.selfmotion.SelfMotionFilter`; ``M_N^-1`` zeros when first
+    order)."""
+    sm = selfmotion
+    r = sm.r
+    M_inv = np.zeros((r, r)) if sm.M_inv is None else sm.M_inv
+    D = sm.D_inv if sm.first_order else sm.D
+    head = [sm.k_v, float(sm.first_order), float(sm.has_spring), dt]
+    parts = [np.asarray(x, dtype=float).reshape(-1) for x in (head, kp, kd, M_inv, D, sm.K)]
+    return np.concatenate(parts)
+
+
 def acceleration_kernel() -> Any:
     """:func:`build_acceleration_kernel`, or None without numba (or switched off)."""
     return build_acceleration_kernel() if numba_enabled() else None
@@ -153,47 +173,29 @@ def build_acceleration_kernel() -> Any:
     """The compiled joint acceleration of the inverse-dynamics step."""
 
     @jit(
-        "void(float64[:, :], float64[:], float64[:], float64[:], float64[:], "
-        "float64[:], float64[:], float64, float64[:], float64[:, :], float64[:, :], "
-        "float64[:, :], float64[:], float64[:, :], float64[:, :], float64[:, :], "
-        "float64[::1], float64, boolean, boolean, float64, float64[::1], float64[::1], "
-        "float64[::1])"
+        "void(float64[:, :], float64[:], float64[:], float64[:], float64[:], float64, "
+        "float64[:], float64[:, :], float64[:, :], float64[:, :], float64[:], "
+        "float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])"
     )
     def accelerate(
-        J,
-        dq,
-        vel_d,
-        acc_d,
-        err,
-        kp,
-        kd,
-        gain,
-        drift,
-        pinv,
-        N,
-        N_dot,
-        tau_v,
-        M_inv,
-        D_or_Dinv,
-        K,
-        x_N,
-        k_v,
-        first_order,
-        has_spring,
-        dt,
-        ddq,
-        dx_N,
-        f_N,
+        J, dq, vel_d, acc_d, err, gain, drift, pinv, N, N_dot, tau_v, law, x_N, ddq, dx_N, f_N
     ):
         """``InverseDynamicsController`` from the inner loop to ``q''`` (see its step):
 
         ``a* = x_d'' + g (K_D (x_d' - J q') + K_P e)``; ``x_N' = N q'``, ``f_N = N tau_v``,
-        ``h_N = N' q'``; ``lambda`` by the self-motion law (``D_or_Dinv``: ``D_N^-1``
-        when first order, else ``D_N``); ``x_N += x_N' dt``;
+        ``h_N = N' q'``; ``lambda`` by the self-motion law; ``x_N += x_N' dt``;
         ``q'' = J^+ (a* - h) + N^T lambda``. Writes ``ddq`` (n,), ``dx_N``, ``f_N`` (r,).
+        ``law``: the constants, :func:`acceleration_law`.
         """
         m, n = J.shape
         r = N.shape[0]
+        k_v, first_order, has_spring, dt = law[0], law[1] != 0.0, law[2] != 0.0, law[3]
+        kp = law[4 : 4 + m]
+        kd = law[4 + m : 4 + 2 * m]
+        o, rr = 4 + 2 * m, r * r
+        M_inv = law[o : o + rr].reshape((r, r))
+        D_or_Dinv = law[o + rr : o + 2 * rr].reshape((r, r))
+        K = law[o + 2 * rr : o + 3 * rr].reshape((r, r))
         rhs = np.empty(m)
         for i in range(m):
             jdq = 0.0
@@ -273,10 +275,9 @@ def build_null_acceleration_kernel() -> Any:
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
         "float64[:, ::1], boolean, float64[:, ::1], float64[:, ::1], float64[:, ::1], "
         "float64[::1], intc[::1], int8[::1], float64[::1], float64[::1], float64[::1], "
-        "float64[::1], float64[:], float64[:], float64[:], float64[:], "
-        "float64[:], float64[:], float64, float64[:], float64[:], float64[:, :], "
-        "float64[:, :], float64[:, :], float64[::1], float64, boolean, boolean, "
-        "float64[::1], float64[::1], float64[::1])",
+        "float64[::1], float64[:], float64[:], float64[:], float64[:], float64, "
+        "float64[:], float64[:], float64[::1], float64[::1], float64[::1], float64[::1], "
+        "float64[::1])",
     )
     def null_accelerate(
         J,
@@ -301,18 +302,11 @@ def build_null_acceleration_kernel() -> Any:
         vel_d,
         acc_d,
         err,
-        kp,
-        kd,
         gain,
         drift,
         tau_v,
-        M_inv,
-        D_or_Dinv,
-        K,
+        law,
         x_N,
-        k_v,
-        first_order,
-        has_spring,
         ddq,
         dx_N,
         f_N,
@@ -320,52 +314,13 @@ def build_null_acceleration_kernel() -> Any:
         """``update(J, ..., vt)``, then (converged) ``accelerate`` on its ``pinv``, ``N``,
         ``N_dot``; returns LAPACK's ``info`` (nonzero: nothing else done)."""
         info = _update(
-            J,
-            dt,
-            orient,
-            has_orient,
-            eps,
-            lambda_max2,
-            N_prev,
-            has_prev,
-            pinv,
-            N,
-            N_dot,
-            out,
-            ints,
-            jobs,
-            a,
-            s,
-            u,
-            vt,
-        )
+            J, dt, orient, has_orient, eps, lambda_max2, N_prev, has_prev, pinv, N, N_dot, out,
+            ints, jobs, a, s, u, vt,
+        )  # fmt: skip
         if info != 0:
             return info
         _accelerate(
-            J,
-            dq,
-            vel_d,
-            acc_d,
-            err,
-            kp,
-            kd,
-            gain,
-            drift,
-            pinv,
-            N,
-            N_dot,
-            tau_v,
-            M_inv,
-            D_or_Dinv,
-            K,
-            x_N,
-            k_v,
-            first_order,
-            has_spring,
-            dt,
-            ddq,
-            dx_N,
-            f_N,
+            J, dq, vel_d, acc_d, err, gain, drift, pinv, N, N_dot, tau_v, law, x_N, ddq, dx_N, f_N
         )
         return 0
 

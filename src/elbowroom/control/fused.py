@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.compiled import acceleration_law
 from elbowroom.control.fused_kernel import fused_kernel
 from elbowroom.control.fused_layout import ResultLayout
 from elbowroom.control.kinematics_kernel import chain_kinematics
@@ -98,6 +99,10 @@ class FusedStep:
             ns.lambda_max2,
             sm.k_v,
         )
+        # The acceleration kernel's constants: their head in consts[12:16], the rest are
+        # entries 16-20 below, so that the kernel reads them as one block.
+        accel = acceleration_law(ctl.kp, ctl.kd, sm, ctl.period)
+        consts[12:16] = accel[:4]
         Mi = np.zeros((1, 1)) if sm.M_inv is None else sm.M_inv
         D = sm.D_inv if sm.first_order else sm.D
         floats = [
@@ -159,6 +164,7 @@ class FusedStep:
             a = np.asarray(a, dtype=np.intp)
             IW[off : off + a.size] = a.reshape(-1)
         self.W, self.IW = W, IW
+        assert np.array_equal(W[offsets[15] + 12 : offsets[21]], accel)
         #: The world joint Jacobian (6, n) of the last run (Pinocchio's ``data.J``), a view
         #: of the kernel's buffer: the emergency's monitoring reads the arm's velocities.
         self.Jw = W[offsets[4] : offsets[4] + 6 * n].reshape(6, n)
@@ -213,9 +219,7 @@ class FusedStep:
         t: float,
         q: np.ndarray,
         dq: np.ndarray,
-        pose_d: np.ndarray,
-        vel_d: np.ndarray,
-        acc_d: np.ndarray,
+        ref: tuple[np.ndarray, np.ndarray, np.ndarray],
         obstacles: Any,
         gain: float,
     ) -> tuple[np.ndarray, np.ndarray, ResultLayout] | None:
@@ -224,6 +228,7 @@ class FusedStep:
         ``[capsule, link, joint]`` rows), or None: run the unfused step. The null space
         records the update (:meth:`~elbowroom.control.nullspace.NullSpace.record`)."""
         ctl = self.ctl
+        pose_d, vel_d, acc_d = ref
         if not math.isfinite(t):  # the unfused path says what is wrong with it
             return None
         C, cl = self._no_cloud, self._no_cl

@@ -142,11 +142,9 @@ def build_fused_kernel() -> Any:
         nj = IW[5]
         support = W[o[14] : o[14] + nj * n].reshape((nj, n))
         consts = W[o[15] : o[15] + 16]
-        kpg = W[o[16] : o[16] + m]
-        kdg = W[o[17] : o[17] + m]
-        Mi = W[o[18] : o[18] + 1].reshape((1, 1))
-        Dm = W[o[19] : o[19] + 1].reshape((1, 1))
-        Km = W[o[20] : o[20] + 1].reshape((1, 1))
+        # The acceleration's constants (compiled.acceleration_law): consts[12:16], then
+        # the gains and the self-motion law (entries 16-20), contiguous.
+        law = W[o[15] + 12 : o[21]]
         orient = W[o[21] : o[21] + n]
         a = W[o[22] : o[22] + m * n]
         s = W[o[23] : o[23] + m]
@@ -319,30 +317,7 @@ def build_fused_kernel() -> Any:
             R[rb[SIGMA_MIN, 0]] = out[0]
             R[rb[DAMPING2, 0]] = out[1]
         _accelerate(
-            J,
-            dq,
-            vel_d,
-            acc_d,
-            err,
-            kpg,
-            kdg,
-            gain,
-            drift,
-            pinv,
-            N,
-            N_dot,
-            tau,
-            Mi,
-            Dm,
-            Km,
-            x_N,
-            consts[8],
-            IW[6] == 1,
-            IW[7] == 1,
-            dt,
-            ddq,
-            dx_N,
-            f_N,
+            J, dq, vel_d, acc_d, err, gain, drift, pinv, N, N_dot, tau, law, x_N, ddq, dx_N, f_N
         )
         return 0
 

@@ -37,7 +37,11 @@ import numpy as np
 import pinocchio as pin
 
 from elbowroom.control.base import Command, torque_command
-from elbowroom.control.compiled import acceleration_kernel, null_acceleration_kernel
+from elbowroom.control.compiled import (
+    acceleration_kernel,
+    acceleration_law,
+    null_acceleration_kernel,
+)
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.fused import FusedStep
 from elbowroom.control.fused_layout import ROW_WIDTH
@@ -48,6 +52,9 @@ from elbowroom.robot.model import Robot
 from elbowroom.trajectory.base import Trajectory
 
 __all__ = ["InverseDynamicsController"]
+
+#: This period's reference ``(pose_d (4, 4), vel_d (6,), acc_d (6,))``.
+Reference = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 class InverseDynamicsController(RedundancyController):
@@ -75,7 +82,8 @@ class InverseDynamicsController(RedundancyController):
         self._accelerate = acceleration_kernel() if compiled else None
         # The compiled step keeps to the mass-damping law: not for subclasses that change it.
         self._plain_null_acceleration = "null_acceleration" not in changed
-        self._no_M = np.zeros((self.r, self.r))
+        # The acceleration kernel's constants (gains, self-motion law, period) as one array.
+        self._accel_law = acceleration_law(self.kp, self.kd, self.selfmotion, self.period)
         # The null-space update and the acceleration in one compiled call (r = 1).
         self._null_accelerate = (
             null_acceleration_kernel()
@@ -129,41 +137,26 @@ class InverseDynamicsController(RedundancyController):
         if not valid:
             return self._safe_hold(q, dq)
         self._q_valid = q
-        pose_d, vel_d, acc_d = self._next_reference()
+        ref = self._next_reference()
         gain = self.emergency.gain  # this period's, before the emergency state moves on
-        return self._path(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+        return self._path(t, q, dq, ref, obstacles, gain)
 
     def _step_fused(
-        self,
-        t: float,
-        q: np.ndarray,
-        dq: np.ndarray,
-        pose_d: np.ndarray,
-        vel_d: np.ndarray,
-        acc_d: np.ndarray,
-        obstacles: Any,
-        gain: float,
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Reference, obstacles: Any, gain: float
     ) -> Command:
         """The ``"fused"`` path: :meth:`_fused_step` from the second period on, the terms
         where it does not handle the step."""
         if self._k > 1:
-            done = self._fused_step(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+            done = self._fused_step(t, q, dq, ref, obstacles, gain)
             if done is not None:
                 return done
-        return self._step_terms(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+        return self._step_terms(t, q, dq, ref, obstacles, gain)
 
     def _step_terms(
-        self,
-        t: float,
-        q: np.ndarray,
-        dq: np.ndarray,
-        pose_d: np.ndarray,
-        vel_d: np.ndarray,
-        acc_d: np.ndarray,
-        obstacles: Any,
-        gain: float,
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Reference, obstacles: Any, gain: float
     ) -> Command:
         """The ``"terms"`` path: the hooks one after the other (see the module docstring)."""
+        pose_d, vel_d, acc_d = ref
         dt = self.period
         T, J, drift = self.kinematics(q, dq)
         assert drift is not None
@@ -178,35 +171,10 @@ class InverseDynamicsController(RedundancyController):
             # acceleration then run as one compiled call.
             tau_v, distances, forces = self.repulsion(t, q, obstacles)
             self._monitor(t, q, dq, distances, obstacles)
-            sm = self.selfmotion
             ddq, dx_N, f_N = np.empty(self.n), np.empty(self.r), np.empty(self.r)
-            if ns.update_then(
-                self._null_accelerate,
-                J,
-                dt,
-                orient,
-                (
-                    dq,
-                    vel_d,
-                    acc_d,
-                    err,
-                    self.kp,
-                    self.kd,
-                    gain,
-                    drift,
-                    tau_v,
-                    self._no_M if sm.M_inv is None else sm.M_inv,
-                    sm.D_inv if sm.first_order else sm.D,
-                    sm.K,
-                    sm.x_N,
-                    sm.k_v,
-                    sm.first_order,
-                    sm.has_spring,
-                    ddq,
-                    dx_N,
-                    f_N,
-                ),
-            ):
+            x_N = self.selfmotion.x_N
+            tail = (dq, vel_d, acc_d, err, gain, drift, tau_v, self._accel_law, x_N, ddq, dx_N, f_N)
+            if ns.update_then(self._null_accelerate, J, dt, orient, tail):
                 return self._finish(
                     q, dq, ddq, tau_v, pose_d, T, err, distances, forces, f_N, dx_N, psi
                 )
@@ -219,30 +187,23 @@ class InverseDynamicsController(RedundancyController):
 
         if self._accelerate is not None and self._plain_null_acceleration:
             # The lines below, compiled as one loop (control/compiled.py).
-            sm = self.selfmotion
             ddq, dx_N, f_N = np.empty(self.n), np.empty(self.r), np.empty(self.r)
+            x_N = self.selfmotion.x_N
+            pinv, N_dot = ns.pinv, ns.N_dot
             self._accelerate(
                 J,
                 dq,
                 vel_d,
                 acc_d,
                 err,
-                self.kp,
-                self.kd,
                 gain,
                 drift,
-                ns.pinv,
+                pinv,
                 N,
-                ns.N_dot,
+                N_dot,
                 tau_v,
-                self._no_M if sm.M_inv is None else sm.M_inv,
-                sm.D_inv if sm.first_order else sm.D,
-                sm.K,
-                sm.x_N,
-                sm.k_v,
-                sm.first_order,
-                sm.has_spring,
-                dt,
+                self._accel_law,
+                x_N,
                 ddq,
                 dx_N,
                 f_N,
@@ -263,20 +224,12 @@ class InverseDynamicsController(RedundancyController):
         return self._finish(q, dq, ddq, tau_v, pose_d, T, err, distances, forces, f_N, dx_N, psi)
 
     def _fused_step(
-        self,
-        t: float,
-        q: np.ndarray,
-        dq: np.ndarray,
-        pose_d: np.ndarray,
-        vel_d: np.ndarray,
-        acc_d: np.ndarray,
-        obstacles: Any,
-        gain: float,
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Reference, obstacles: Any, gain: float
     ) -> Command | None:
         """The step by :class:`~elbowroom.control.fused.FusedStep` (None: not handled, run
         the steps above; nothing has changed)."""
         assert self._fused is not None
-        res = self._fused.run(t, q, dq, pose_d, vel_d, acc_d, obstacles, gain)
+        res = self._fused.run(t, q, dq, ref, obstacles, gain)
         if res is None:
             return None
         R, I, lay = res
@@ -296,7 +249,7 @@ class InverseDynamicsController(RedundancyController):
             dq,
             R[lay.ddq],
             R[lay.tau_v],
-            pose_d,
+            ref[0],
             R[lay.T].reshape(4, 4),
             err,
             distances,
