@@ -22,6 +22,7 @@ from elbowroom.geometry.closest import (
     capsules_distance,
     perpendicular,
     segment_box,
+    segment_point,
     vecdot,
 )
 from elbowroom.geometry.compiled import (
@@ -189,7 +190,6 @@ def capsules_vs_spheres_few(
     when a centre lies on a capsule's axis (or a distance is NaN): call
     :func:`capsules_vs_spheres` then.
     """
-    sqrt = math.sqrt
     rows = []
     nearest = []
     for j, (cx, cy, cz) in enumerate(centers):
@@ -197,18 +197,9 @@ def capsules_vs_spheres_few(
         bc = -1
         bx_ = by_ = bz_ = bd = 0.0
         for c, ((ax, bx), (ay, by), (az, bz)) in enumerate(ends):
-            abx, aby, abz = bx - ax, by - ay, bz - az
-            il = inv_len2[c]
-            gx, gy, gz = cx - ax, cy - ay, cz - az
-            s = gx * (abx * il) + gy * (aby * il) + gz * (abz * il)
-            if s < 0.0:
-                s = 0.0
-            elif s > 1.0:
-                s = 1.0
-            gx -= s * abx
-            gy -= s * aby
-            gz -= s * abz
-            dc = sqrt(gx * gx + gy * gy + gz * gz)
+            gx, gy, gz, dc = segment_point(
+                ax, ay, az, bx - ax, by - ay, bz - az, inv_len2[c], cx, cy, cz
+            )
             sd = dc - radius_sum[c][j]
             if sd < best:  # the first of equal minima, like argmin
                 best, bc, bx_, by_, bz_, bd = sd, c, gx, gy, gz, dc

@@ -14,6 +14,7 @@ the normal then points along the minimum translation that separates them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -29,6 +30,7 @@ __all__ = [
     "point_box",
     "point_segment",
     "segment_box",
+    "segment_point",
     "segment_segment",
     "sum3",
     "vecdot",
@@ -92,6 +94,38 @@ def point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarr
     s = dot(p - a, ab) / np.where(point_like, 1.0, L2)
     s = np.where(point_like, 0.0, np.clip(s, 0.0, 1.0))
     return s, a + s[..., None] * ab
+
+
+def segment_point(
+    ax: float,
+    ay: float,
+    az: float,
+    abx: float,
+    aby: float,
+    abz: float,
+    inv_len2: float,
+    px: float,
+    py: float,
+    pz: float,
+) -> tuple[float, float, float, float]:
+    """The closest point of the segment ``a + s ab`` to ``p``, in plain floats: the offset
+    ``g = p - (a + s ab)`` (three floats) and its length ``|g|`` [m], with
+    ``s = clamp((p - a).(ab inv_len2), 0, 1)`` and ``inv_len2 = 1 / |ab|^2`` (0 for a point).
+
+    The one source of this law for the plain-float and compiled paths (the few-spheres
+    query, :func:`~elbowroom.geometry.batch.capsules_vs_spheres_few`, and its numba kernel,
+    which jits this function); the batched numpy paths use :func:`point_segment`.
+    """
+    gx, gy, gz = px - ax, py - ay, pz - az
+    s = gx * (abx * inv_len2) + gy * (aby * inv_len2) + gz * (abz * inv_len2)
+    if s < 0.0:
+        s = 0.0
+    elif s > 1.0:
+        s = 1.0
+    gx -= s * abx
+    gy -= s * aby
+    gz -= s * abz
+    return gx, gy, gz, math.sqrt(gx * gx + gy * gy + gz * gz)
 
 
 def segment_segment(

@@ -70,11 +70,9 @@ def point_to_cloud(p: np.ndarray, cloud: PointCloud) -> tuple[np.ndarray, np.nda
 def _subset_bound(A: np.ndarray, D: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Upper bound (k,) on each segment's distance: the exact distance to a fixed point subset."""
     sub = pts[:: max(1, len(pts) // _SUBSET)]
-    G = sub[None, :, :] - A[:, None, :]  # (k, s, 3)
-    L2 = dot(D, D)
-    s = dot(G, D[:, None, :]) / np.where(L2 > 1e-24, L2, 1.0)[:, None]
-    np.clip(s, 0.0, 1.0, out=s)
-    G -= s[:, :, None] * D[:, None, :]
+    a = A[:, None, :]
+    _, foot = point_segment(sub[None, :, :], a, a + D[:, None, :])  # (k, s, 3)
+    G = sub[None, :, :] - foot
     out: np.ndarray = np.sqrt(dot(G, G).min(axis=1))
     return out
 

@@ -50,9 +50,22 @@ def sphere_kernel() -> Any:
     return _build_sphere_kernel() if numba_enabled() else None
 
 
+#: :func:`~elbowroom.geometry.closest.segment_point` compiled, for the kernels that call it
+#: (a module global, like ``_fma`` below, so that the callers' disk cache stays valid).
+_segment_point: Any = None
+
+
 @functools.cache
 def _build_sphere_kernel() -> Any:
     import math
+
+    from elbowroom.geometry.closest import segment_point
+
+    global _segment_point
+    if _segment_point is None:
+        _segment_point = jit("UniTuple(float64, 4)(" + ", ".join(["float64"] * 10) + ")")(
+            segment_point
+        )
 
     @jit(
         "boolean(float64[:, :, ::1], float64[:, :, ::1], float64[::1], float64[::1], "
@@ -83,18 +96,10 @@ def _build_sphere_kernel() -> Any:
             bx_ = by_ = bz_ = bd = 0.0
             for c in range(k):
                 ax, ay, az = E[c, 0, 0], E[c, 1, 0], E[c, 2, 0]
-                abx, aby, abz = E[c, 0, 1] - ax, E[c, 1, 1] - ay, E[c, 2, 1] - az
-                il = inv_len2[c]
-                gx, gy, gz = cx - ax, cy - ay, cz - az
-                s = gx * (abx * il) + gy * (aby * il) + gz * (abz * il)
-                if s < 0.0:
-                    s = 0.0
-                elif s > 1.0:
-                    s = 1.0
-                gx -= s * abx
-                gy -= s * aby
-                gz -= s * abz
-                dc = math.sqrt(gx * gx + gy * gy + gz * gz)
+                gx, gy, gz, dc = _segment_point(
+                    ax, ay, az, E[c, 0, 1] - ax, E[c, 1, 1] - ay, E[c, 2, 1] - az,
+                    inv_len2[c], cx, cy, cz,
+                )  # fmt: skip
                 sd = dc - rsum[c, j]
                 if sd < best:
                     best, bc, bx_, by_, bz_, bd = sd, c, gx, gy, gz, dc

@@ -34,6 +34,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
+from elbowroom.geometry.closest import dot, point_segment
+
 __all__ = ["Measurement", "clusters", "measure", "self_filter"]
 
 
@@ -63,13 +65,10 @@ def self_filter(
     capsule ``a`` (k, 3) -> ``b`` (k, 3) with radii ``radius`` (k,) [m]."""
     if points.shape[0] == 0 or a.shape[0] == 0:
         return points
-    ab = b - a  # (k, 3)
-    len2 = np.einsum("ij,ij->i", ab, ab)
-    inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 1e-18)
-    ap = points[:, None, :] - a[None, :, :]  # (N, k, 3)
-    s = np.clip(np.einsum("nki,ki->nk", ap, ab) * inv, 0.0, 1.0)
-    d = ap - s[:, :, None] * ab[None, :, :]
-    d2 = np.einsum("nki,nki->nk", d, d)
+    p = points[:, None, :]  # (N, 1, 3) against the capsules (k, 3)
+    _, foot = point_segment(p, a, b)
+    d = p - foot
+    d2 = dot(d, d)
     reach = radius + margin
     keep = np.all(d2 > reach * reach, axis=1)
     out: np.ndarray = points[keep]
