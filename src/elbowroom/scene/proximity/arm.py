@@ -174,14 +174,18 @@ class ArmGeometry(ProximityQueries):
         E = self._ends_placed(data.oMi)
         return E[:, :3, 0], E[:, :3, 1]
 
-    def _ends_placed(self, oMi: Any) -> np.ndarray:
-        """Homogeneous world ends (k, 4, 2) (columns a, b) from the joint placements ``oMi``."""
+    def _placements(self, oMi: Any) -> np.ndarray:
+        """The capsules' joint placements (k, 4, 4) from ``oMi``, into a buffer of the geometry."""
         H = self._H
         # One conversion of the whole vector is cheaper than indexing it per capsule.
         placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
         for i, j in enumerate(self._joint_list):
             H[i] = placements[j].np
-        E: np.ndarray = H @ self._ends
+        return H
+
+    def _ends_placed(self, oMi: Any) -> np.ndarray:
+        """Homogeneous world ends (k, 4, 2) (columns a, b) from the joint placements ``oMi``."""
+        E: np.ndarray = self._placements(oMi) @ self._ends
         return E
 
     def capsules_world(self, q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

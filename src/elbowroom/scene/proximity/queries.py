@@ -72,6 +72,8 @@ class ProximityQueries:
 
         def _ends_placed(self, oMi: Any) -> np.ndarray: ...
 
+        def _placements(self, oMi: Any) -> np.ndarray: ...
+
     def _init_queries(self, compiled: bool | None) -> None:
         """The query caches (per obstacle set) and the compiled few-spheres kernel
         (numba; ``compiled=None``: when available)."""
@@ -153,9 +155,7 @@ class ProximityQueries:
 
     def _query_few(self, oMi: Any, obs: ObstacleSet, t: float) -> ArmProximity | None:
         """A few spheres in plain floats; None in the rare cases the batched kernel handles."""
-        plan = self._plans.get(obs)
-        if plan is None:
-            plan = self._plans[obs] = _SpherePlan(self, obs)
+        plan = self._plan(obs)
         if self._kernel is not None:
             return self._query_compiled(oMi, obs, t, plan)
         centers, velocities = plan.at(obs, t)
@@ -180,15 +180,22 @@ class ProximityQueries:
         self, oMi: Any, obs: ObstacleSet, t: float, plan: _SpherePlan
     ) -> ArmProximity | None:
         """:meth:`_query_few` by the compiled kernel (:mod:`elbowroom.geometry.compiled`)."""
-        H = self._H
-        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
-        for i, j in enumerate(self._joint_list):
-            H[i] = placements[j].np
         m = len(obs)
         F = np.empty((m, 13))
         I = np.empty((m, 3), dtype=np.intp)
-        if not self._kernel(
-            H,
+        if not self._kernel(*self._kernel_args(oMi, obs, t, plan), F, I):
+            return None
+        return ArmProximity(
+            t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
+        )
+
+    def _kernel_args(
+        self, oMi: Any, obs: ObstacleSet, t: float, plan: _SpherePlan
+    ) -> tuple[Any, ...]:
+        """The first arguments of the compiled few-spheres kernels (the query's and the
+        query-and-repulse one): placements, capsule arrays, the plan's sphere rows, ``t``."""
+        return (
+            self._placements(oMi),
             self._ends,
             self._inv_len2,
             self.radius,
@@ -197,12 +204,6 @@ class ProximityQueries:
             t,
             plan.radii_array,
             self._ids_array,
-            F,
-            I,
-        ):
-            return None
-        return ArmProximity(
-            t, F[:, 0], F[:, 1:4], F[:, 4:7], F[:, 7:10], I[:, 1], I[:, 0], I[:, 2], F[:, 10:13]
         )
 
     def sphere_plan(self, obstacles: Any) -> _SpherePlan | None:
@@ -214,9 +215,13 @@ class ProximityQueries:
         m = len(obstacles)
         if m == 0 or obstacles.spheres.size != m:
             return None
-        plan = self._plans.get(obstacles)
+        return self._plan(obstacles)
+
+    def _plan(self, obs: ObstacleSet) -> _SpherePlan:
+        """The sphere plan of ``obs`` (built on first use, then kept while ``obs`` lives)."""
+        plan = self._plans.get(obs)
         if plan is None:
-            plan = self._plans[obstacles] = _SpherePlan(self, obstacles)
+            plan = self._plans[obs] = _SpherePlan(self, obs)
         return plan
 
     def query_repulse(
@@ -236,27 +241,13 @@ class ProximityQueries:
         if not (0 < self.k * m <= FEW_PAIRS and obs.spheres.size == m):
             return None
         t = _check_t(t)
-        plan = self._plans.get(obs)
-        if plan is None:
-            plan = self._plans[obs] = _SpherePlan(self, obs)
-        H = self._H
-        placements = oMi.tolist() if hasattr(oMi, "tolist") else oMi
-        for i, j in enumerate(self._joint_list):
-            H[i] = placements[j].np
+        plan = self._plan(obs)
         F = np.empty((m, 13))
         I = np.empty((m, 3), dtype=np.intp)
         tau = np.empty(self.n)
         forces = np.empty(m)
         if not kernel(
-            H,
-            self._ends,
-            self._inv_len2,
-            self.radius,
-            plan.radius_sum_array,
-            plan.rows(obs, t),
-            t,
-            plan.radii_array,
-            self._ids_array,
+            *self._kernel_args(oMi, obs, t, plan),
             F,
             I,
             J,
