@@ -1,4 +1,4 @@
-"""Vectorized closed-form closest points between primitives.
+"""Closed-form closest points between primitives: batched numpy, and the scalar segment-point law.
 
 All functions take numpy arrays that broadcast over leading dimensions (``...``)
 with coordinates in the last axis, and do no input validation (the shapes of

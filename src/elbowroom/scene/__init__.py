@@ -7,6 +7,7 @@
 - :mod:`~elbowroom.scene.camera`: the depth camera model (rays, latency, dropout);
 - :mod:`~elbowroom.scene.segment`, :mod:`~elbowroom.scene.tracker`: a cloud's clusters
   as tracked balls with velocities;
-- :mod:`~elbowroom.scene.proximity`: the arm's capsules against the obstacles
-  (closest points, distances, Jacobians).
+- :mod:`~elbowroom.scene.proximity`: the arm's capsules against the obstacles, a
+  package of three modules: ``results`` (the result records), ``arm`` (the capsules
+  in the world frame, torques and velocities at arm points) and ``queries``.
 """
