@@ -137,7 +137,7 @@ def main() -> None:
     # ---- capsules vs spheres
     C = rng.uniform([-0.6, -0.6, 0.0], [0.6, 0.6, 1.1], (10, 3))
     R = rng.uniform(0.03, 0.1, 10)
-    inv = geo._inv_len2  # constant per arm
+    inv = geo.inv_len2  # constant per arm
     rsum = r[:, None] + R  # constant per arm and obstacle set (ArmGeometry caches it)
 
     def spheres_7x10() -> object:
