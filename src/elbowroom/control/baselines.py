@@ -90,7 +90,7 @@ class GradientProjection(InverseDynamicsController):
             j = int(np.argmin(distances))
             d = float(prox.distance[j])
             alpha = self.v_escape * min(1.0, max(0.0, (av.d_safe - d) / (av.d_safe - av.d_lim)))
-            support = self.geometry._support[int(prox.joint[j])]
+            support = self.geometry.joint_support[int(prox.joint[j])]
             p = prox.point_arm[j]
             n_vec = prox.normal[j]
             Jw = self._data.J
@@ -173,7 +173,7 @@ class VelocityDamperQP(VelocityController):
             for j, dj in enumerate(distances.tolist()):
                 if not (math.isfinite(dj) and dj < av.d_safe):
                     continue
-                support = self.geometry._support[int(prox.joint[j])]
+                support = self.geometry.joint_support[int(prox.joint[j])]
                 p, nv = prox.point_arm[j], prox.normal[j]
                 J_o = (nv @ Jw[:3] + np.cross(p, nv) @ Jw[3:]) * support
                 # d' = n^T (J_p q' - v_obs) >= -xi (d - d_lim)/(d_safe - d_lim)

@@ -115,7 +115,8 @@ class RedundancyController(EmergencyMonitoring, Controller):
         self._law = np.array([self.law.K, self.law.f_max, self.law.d_safe, self.law.d_lim])
         self._model = robot.model
         self._data = robot.model.createData()
-        self._ee = robot._ee
+        #: The end-effector frame (a Pinocchio frame id): the task is its pose.
+        self.ee_frame: int = robot._ee
         self._srs = robot._srs_frames
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
         self._tau_max_list: list[float] = self._tau_max.tolist()
@@ -136,8 +137,9 @@ class RedundancyController(EmergencyMonitoring, Controller):
         self._ssm_prm = np.array(
             [av.d_lim, self.period + em.stop_time, em.margin, em.hysteresis, em.closing_tolerance]
         )
-        self._ssm_t_total = self.period + em.stop_time
-        self._support = self.geometry._support
+        #: Reaction plus stopping time [s]: the horizon of the speed-and-separation check.
+        self.stop_horizon = self.period + em.stop_time
+        self._support = self.geometry.joint_support
         self._unc: tuple[Any, np.ndarray, np.ndarray] = (None, np.zeros(0), np.zeros(0))
         self._resume = ResumeCheck(self, em.resume_horizon)
         self._resume_args: tuple[Any, ...] = ()
@@ -275,13 +277,13 @@ class RedundancyController(EmergencyMonitoring, Controller):
         if dq is not None:
             pin.forwardKinematics(model, data, q, dq, self._zero)
             pin.computeJointJacobians(model, data)  # from the placements just computed
-            drift = pin.getFrameClassicalAcceleration(model, data, self._ee, _LWA).vector
+            drift = pin.getFrameClassicalAcceleration(model, data, self.ee_frame, _LWA).vector
             if self.m != 6:
                 drift = drift[self.rows]
         else:
             pin.computeJointJacobians(model, data, q)
-        T = pin.updateFramePlacement(model, data, self._ee).homogeneous
-        J = pin.getFrameJacobian(model, data, self._ee, _LWA)
+        T = pin.updateFramePlacement(model, data, self.ee_frame).homogeneous
+        J = pin.getFrameJacobian(model, data, self.ee_frame, _LWA)
         return T, (J if self.m == 6 else J[self.rows]), drift
 
     def task_error(self, pose_d: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -378,7 +380,7 @@ class RedundancyController(EmergencyMonitoring, Controller):
                 prox.point_arm,
                 prox.joint,
                 self._data.J,
-                self.geometry._support,
+                self._support,
                 law.K,
                 law.f_max,
                 law.d_safe,
@@ -397,7 +399,7 @@ class RedundancyController(EmergencyMonitoring, Controller):
             nx, ny, nz = prox.normal[j].tolist()
             px, py, pz = prox.point_arm[j].tolist()
             wrench = np.array(point_wrench(f, nx, ny, nz, px, py, pz))
-            tau_j = (wrench @ self._data.J) * self.geometry._support[int(prox.joint[j])]
+            tau_j = (wrench @ self._data.J) * self._support[int(prox.joint[j])]
             tau_v = tau_j if tau_v is None else tau_v + tau_j
         return (self._zero.copy() if tau_v is None else tau_v), d, np.array(forces)
 

@@ -127,7 +127,7 @@ class ResumeCheck:
         self.horizon = float(horizon)
         self.samples = max(1, int(samples)) if horizon > 0 else 0
         geo = ctl.geometry
-        ee_joint = ctl.robot.model.frames[ctl._ee].parentJoint
+        ee_joint = ctl.robot.model.frames[ctl.ee_frame].parentJoint
         self._caps = [c for c in range(len(geo.radius)) if int(geo.joint[c]) == ee_joint]
         self._Capsule = Capsule
         self.reset()
@@ -168,7 +168,7 @@ class ResumeCheck:
         ov = ctl.override
         pose = ov.trajectory.at(min(ov.tau + s, ov.trajectory.duration)).pos
         R, p = pose[:3, :3], pose[:3, 3]
-        t_total = ctl._ssm_t_total
+        t_total = ctl.stop_horizon
         for a, b, r in self._rel:
             cap = self._Capsule(R @ a + p, R @ b + p, max(r, 1e-9))
             for j, o in enumerate(obs):
