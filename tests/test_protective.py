@@ -32,7 +32,9 @@ def metrics(name: str, plant: str, tmp: Path, overrides: tuple[str, ...] = ()) -
     key = (name, plant, overrides)
     if key not in _cache:
         out = tmp / f"{name}-{plant}-{len(_cache)}"
-        res = run_scenario(load_scenario(name, list(overrides)), out, plant=plant, progress=False)
+        res = run_scenario(
+            load_scenario(name, list(overrides)), out, plant=plant, progress=False, figures=False
+        )
         _cache[key] = next(iter(res.runs.values())).metrics
     return _cache[key]
 

@@ -192,4 +192,3 @@ def plan_entries(
     if not math.isfinite(traj.duration):
         raise ElbowroomError(f"{prefix}: duration is not finite")
     return traj, q
-
