@@ -4,21 +4,23 @@ A convex set ``K`` is described by its support function ``s_K(u)``: a point of
 ``K`` farthest along ``u`` (:meth:`~elbowroom.geometry.shape.Shape.support`).
 
 - Separated sets: the Gilbert-Johnson-Keerthi iteration on the Minkowski
-  difference ``C = A - B``: ``v`` is the point of the current simplex nearest to
-  the origin, the next vertex is ``w = s_A(-v) - s_B(v)``; it stops when
-  ``|v| - v.w / |v| <= 1e-10`` m (``v.w / |v|`` bounds the distance from below,
-  ``|v|`` from above). The simplex's barycentric
-  weights give the witness points on ``A`` and on ``B``.
+  difference ``C = A - B``: ``v`` is the point of the current simplex nearest
+  to the origin, the next vertex is ``w = s_A(-v) - s_B(v)``; it stops when
+  ``|v| - v.w / |v| <= 1e-10`` m (``v.w / |v|`` bounds the distance from
+  below, ``|v|`` from above). The simplex's barycentric weights give the
+  witness points on ``A`` and on ``B``.
 - Overlapping sets: the penetration depth ``min_|u|=1 [u.s_B(u) - u.s_A(-u)]``
-  (the shortest translation of ``A`` that separates them) by a search over
-  directions: 128 evenly spread directions, then a local search with a halving
-  step down to 1e-8 rad (the depth's error is second order in the angle); the witness points are where ``A``,
-  moved out along the normal by the depth, touches ``B``.
+  (the shortest translation of ``A`` that separates them) by an expanding
+  polytope (EPA) inside ``B - A``, grown by support points until the facet
+  nearest the origin is within 1e-10 m of the boundary (:func:`_penetration`);
+  the witness points are where ``A``, moved out along the normal by the depth,
+  touches ``B``.
 
 Capsules (the arm's links) are their segment's set grown by the radius:
-``d = d(segment, K) - r``. Cost: about a millisecond per pair in Python (ten
-or twenty iterations), so this is the fallback that makes a new convex shape work; shapes on the hot path keep
-closed forms (:mod:`elbowroom.geometry.closest`, :mod:`elbowroom.geometry.batch`).
+``d = d(segment, K) - r``. Cost: about a millisecond per separated pair in
+Python (ten or twenty iterations), about ten when they overlap: the fallback
+that makes a new convex shape work; shapes on the hot path keep closed forms
+(:mod:`elbowroom.geometry.closest`, :mod:`elbowroom.geometry.batch`).
 """
 
 from __future__ import annotations
@@ -146,14 +148,60 @@ _DIRECTIONS = _fibonacci(128)
 
 
 def _penetration(sa: Support, sb: Support) -> tuple[float, np.ndarray]:
-    """``min_u [u.s_B(u) - u.s_A(-u)]`` over unit ``u`` and the minimizing ``u``."""
+    """``min_u [u.s_B(u) - u.s_A(-u)]`` over unit ``u`` and the minimizing ``u``.
+
+    The function is the support function ``h_C`` of ``C = B - A`` (the origin inside it);
+    its minimum is the distance from the origin to the boundary of ``C``. An expanding
+    polytope (EPA, its hull by ``scipy.spatial.ConvexHull``): the support points of ``C``
+    in 128 directions, then, while the facet nearest the origin (distance ``l``, a lower
+    bound) has a support point beyond it (``h_C(n)``, an upper bound, more than 1e-10 m
+    further), that point is added. A flat ``C`` (qhull refuses it) falls back on a local
+    search from the best sampled directions.
+    """
 
     def push(u: np.ndarray) -> float:
         return float(u @ sb(u)) - float(u @ sa(-u))
 
-    vals = [push(u) for u in _DIRECTIONS]
-    k = int(np.argmin(vals))
-    u, best = _DIRECTIONS[k].copy(), vals[k]
+    pts = [sb(u) - sa(-u) for u in _DIRECTIONS]
+    try:
+        from scipy.spatial import ConvexHull
+
+        for _ in range(_EPA_ITER):
+            eq = ConvexHull(np.array(pts)).equations  # n.x + c = 0, n outward
+            f = int(np.argmax(eq[:, 3]))
+            n = eq[f, :3] / np.linalg.norm(eq[f, :3])
+            w = sb(n) - sa(-n)
+            upper = float(n @ w)
+            if upper + eq[f, 3] <= 1e-10:
+                return max(upper, 0.0), n
+            pts.append(w)
+    except Exception:  # qhull refuses a flat or degenerate set: the direction search
+        pass
+    vals = np.einsum("ij,ij->i", np.array(pts[: len(_DIRECTIONS)]), _DIRECTIONS)
+    starts: list[np.ndarray] = []
+    for k in np.argsort(vals, kind="stable"):
+        if all(float(_DIRECTIONS[k] @ v) < _APART for v in starts):
+            starts.append(_DIRECTIONS[k])
+            if len(starts) == _STARTS:
+                break
+    best, u_best = math.inf, starts[0]
+    for u0 in starts:
+        val, u = _descend(push, u0.copy(), push(u0))
+        if val < best:
+            best, u_best = val, u
+    return max(best, 0.0), u_best
+
+
+_EPA_ITER = 64
+_STARTS = 6
+_APART = math.cos(math.radians(25.0))
+
+
+def _descend(
+    push: Callable[[np.ndarray], float], u: np.ndarray, best: float
+) -> tuple[float, np.ndarray]:
+    """Pattern search on the unit sphere from ``u``: eight moves in the tangent plane, the
+    step halved when none improves, down to 1e-8 rad."""
     step = 0.2
     while step > 1e-8:
         e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -168,7 +216,7 @@ def _penetration(sa: Support, sb: Support) -> tuple[float, np.ndarray]:
                 u, best, moved = c, val, True
         if not moved:
             step *= 0.5
-    return max(best, 0.0), u
+    return best, u
 
 
 def convex_distance(

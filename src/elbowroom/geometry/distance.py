@@ -251,13 +251,20 @@ def _convex_convex(a: Shape, b: Shape) -> Proximity:
 
 
 def _convex_cloud(a: Shape, cloud: Shape) -> Proximity:
-    """A convex shape and a point cloud: the least distance over the cloud's points."""
+    """A convex shape and a point cloud: the least distance over the cloud's points, taken
+    in order of their distance to the shape's bounding box (a lower bound on their distance
+    to the shape), stopping at the first point whose bound cannot beat the best so far."""
     pts = cloud.measured_points()
     if pts is None or len(pts) == 0:
         return _nothing()
+    lo, hi = a.bounds()
+    gap = pts - np.clip(pts, lo, hi)
+    bound = np.sqrt(np.einsum("ij,ij->i", gap, gap))
     best: Proximity | None = None
-    for p in pts:
-        r = _convex_convex(a, Sphere(p, 0.0))
+    for i in np.argsort(bound, kind="stable"):
+        if best is not None and bound[i] > best.distance:
+            break
+        r = _convex_convex(a, Sphere(pts[i], 0.0))
         if best is None or r.distance < best.distance:
             best = r
     assert best is not None
