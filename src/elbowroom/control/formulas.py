@@ -6,12 +6,15 @@ are; the compiled kernels (numba) compile these very functions
 :func:`~elbowroom.control.nullspace_kernel.build_nullspace_kernel`), so each
 formula is written once and both paths compute it by the same operations. (The
 arm angle's formula is :func:`~elbowroom.robot.armangle.arm_angle_coords`, the
-robot's.) A bottom module: it imports nothing from elbowroom.
+robot's; :func:`continue_null_vector` is the compiled null-space updates' shared
+tail.) A bottom module: it imports nothing from elbowroom.
 """
 
 from __future__ import annotations
 
-__all__ = ["damping2", "point_wrench", "repulsive_magnitude"]
+from typing import Any
+
+__all__ = ["continue_null_vector", "damping2", "point_wrench", "repulsive_magnitude"]
 
 
 def repulsive_magnitude(d: float, K: float, f_max: float, d_safe: float, d_lim: float) -> float:
@@ -41,3 +44,23 @@ def damping2(s_min: float, eps: float, lambda_max2: float) -> float:
     if s_min < eps:
         return (1.0 - (s_min / eps) ** 2) * lambda_max2
     return 0.0
+
+
+def continue_null_vector(
+    N: Any, ref: Any, has_ref: bool, N_prev: Any, has_prev: bool, dt: float, N_dot: Any
+) -> None:
+    """The r = 1 null-space basis ``N`` (1, n) kept continuous, in place: its sign flipped
+    where ``N ref < 0`` (``ref``: the previous basis, or at the first update the
+    orientation vector; no reference, ``has_ref`` False: kept), then
+    ``N_dot = (N - N_prev) / dt`` (zeros without a previous basis). Loops over plain
+    floats: the compiled updates (SVD and QR) both compile this function."""
+    n = N.shape[1]
+    dot = 0.0
+    if has_ref:
+        for i in range(n):
+            dot += N[0, i] * ref[i]
+    if dot < 0.0:
+        for i in range(n):
+            N[0, i] = -N[0, i]
+    for i in range(n):
+        N_dot[0, i] = (N[0, i] - N_prev[0, i]) / dt if has_prev else 0.0

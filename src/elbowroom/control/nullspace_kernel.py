@@ -17,24 +17,41 @@ from typing import Any
 
 import numpy as np
 
-from elbowroom.control.formulas import damping2
+from elbowroom.control.formulas import continue_null_vector, damping2
 from elbowroom.jit import jit, numba_enabled
 
-__all__ = ["DGESVD_SYMBOL", "build_nullspace_kernel", "dgesvd_lwork", "nullspace_kernel"]
+__all__ = [
+    "DGESVD_SYMBOL",
+    "build_nullspace_kernel",
+    "continue_null_vector_kernel",
+    "dgesvd_lwork",
+    "nullspace_kernel",
+]
 
 #: ``dgesvd`` of SciPy's Cython LAPACK table as a numba external function: the kernel
 #: calls it by a symbol name registered in every process (:func:`_lapack_dgesvd`), not
 #: by an address, so that it can be cached on disk (a module global: numba keys its
 #: disk cache on the pickled closure, and an external function pickles afresh).
 _dgesvd: Any = None
-#: :func:`~elbowroom.control.formulas.damping2` compiled (a module global likewise).
+#: :func:`~elbowroom.control.formulas.damping2` and
+#: :func:`~elbowroom.control.formulas.continue_null_vector` compiled (module globals likewise).
 _damping2: Any = None
+_continue: Any = None
 
 
 def dgesvd_lwork(m: int, n: int) -> int:
     """The workspace size ``scipy.linalg.lapack.dgesvd`` uses by default (both paths pass it)."""
     mn = min(m, n)
     return max(3 * mn + max(m, n), 5 * mn, 1)
+
+
+@functools.cache
+def continue_null_vector_kernel() -> Any:
+    """:func:`~elbowroom.control.formulas.continue_null_vector` compiled (needs numba)."""
+    return jit(
+        "void(float64[:, ::1], float64[:], boolean, float64[:, ::1], boolean, float64, "
+        "float64[:, ::1])"
+    )(continue_null_vector)
 
 
 def nullspace_kernel() -> Any:
@@ -67,12 +84,13 @@ def _lapack_dgesvd() -> Any:
 @functools.cache
 def build_nullspace_kernel() -> Any:
     """The compiled r = 1 null-space update (None without SciPy's Cython LAPACK table)."""
-    global _dgesvd, _damping2
+    global _dgesvd, _damping2, _continue
     if _dgesvd is None:
         _dgesvd = _lapack_dgesvd()
         if _dgesvd is None:
             return None
     _damping2 = jit("float64(float64, float64, float64)")(damping2)
+    _continue = continue_null_vector_kernel()
 
     @jit(
         "intc(float64[:, :], float64, float64[::1], boolean, float64, float64, "
@@ -142,18 +160,17 @@ def build_nullspace_kernel() -> Any:
                     acc += (vt[k + i * n] * (s[k] / (s[k] * s[k] + lam2))) * u[j + k * m]
                 pinv[i, j] = acc
         # N = Vt[m:] (one row), its sign kept continuous (or set by orient at the start).
-        dot = 0.0
-        if has_prev:
-            for i in range(n):
-                dot += vt[m + i * n] * N_prev[0, i]
-        elif has_orient:
-            for i in range(n):
-                dot += orient[i] * vt[m + i * n]
-        flip = dot < 0.0
         for i in range(n):
-            x = vt[m + i * n]
-            N[0, i] = -x if flip else x
-            N_dot[0, i] = (N[0, i] - N_prev[0, i]) / dt if has_prev else 0.0
+            N[0, i] = vt[m + i * n]
+        _continue(
+            N,
+            N_prev[0] if has_prev else orient,
+            has_prev or has_orient,
+            N_prev,
+            has_prev,
+            dt,
+            N_dot,
+        )
         return 0
 
     return update

@@ -17,15 +17,22 @@ from typing import Any
 
 import numpy as np
 
+from elbowroom.control.nullspace_kernel import continue_null_vector_kernel
 from elbowroom.jit import jit
 from elbowroom.robot.armangle import arm_angle_coords
 
 __all__ = ["build_scalar_kernels"]
 
+#: The QR update's shared tail (:func:`~elbowroom.control.formulas.continue_null_vector`),
+#: a module global so that the kernel is cached on disk. Set by :func:`build_scalar_kernels`.
+_continue: Any = None
+
 
 @functools.cache
 def build_scalar_kernels() -> tuple[Any, Any, Any]:
     """``(log3, arm_angle, qr_update)``, compiled (needs numba)."""
+    global _continue
+    _continue = continue_null_vector_kernel()
 
     @jit(
         "void(float64, float64, float64, float64, float64, float64, float64, float64, "
@@ -152,14 +159,7 @@ def build_scalar_kernels() -> tuple[Any, Any, Any]:
             N[0, j] -= f * v0
             for i in range(j + 1, n):
                 N[0, i] -= f * A[i, j]
-        dot = 0.0
-        for i in range(n):
-            dot += N[0, i] * N_prev[0, i]
-        if dot < 0.0:
-            for i in range(n):
-                N[0, i] = -N[0, i]
-        for i in range(n):
-            N_dot[0, i] = (N[0, i] - N_prev[0, i]) / dt
+        _continue(N, N_prev[0], True, N_prev, True, dt, N_dot)
         return True
 
     return log3, arm_angle, qr_update
