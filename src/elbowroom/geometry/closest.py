@@ -26,6 +26,7 @@ __all__ = [
     "core_normal",
     "cross",
     "dot",
+    "foot_offset",
     "perpendicular",
     "point_box",
     "point_segment",
@@ -118,14 +119,22 @@ def segment_point(
     """
     gx, gy, gz = px - ax, py - ay, pz - az
     s = gx * (abx * inv_len2) + gy * (aby * inv_len2) + gz * (abz * inv_len2)
+    gx, gy, gz = foot_offset(s, gx, gy, gz, abx, aby, abz)
+    return gx, gy, gz, math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+def foot_offset(
+    s: float, gx: float, gy: float, gz: float, abx: float, aby: float, abz: float
+) -> tuple[float, float, float]:
+    """``g - clamp(s, 0, 1) ab`` in plain floats: from ``g = p - a`` to the offset of ``p``
+    from the segment's closest point, for a projection ``s`` (a NaN stays NaN and -0
+    stays -0, as in numpy's ``clip``). Shared by :func:`segment_point` and the compiled
+    batch kernel, which computes ``s`` with numpy's own rounding."""
     if s < 0.0:
         s = 0.0
     elif s > 1.0:
         s = 1.0
-    gx -= s * abx
-    gy -= s * aby
-    gz -= s * abz
-    return gx, gy, gz, math.sqrt(gx * gx + gy * gy + gz * gz)
+    return gx - s * abx, gy - s * aby, gz - s * abz
 
 
 def segment_segment(

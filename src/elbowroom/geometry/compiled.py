@@ -50,22 +50,35 @@ def sphere_kernel() -> Any:
     return _build_sphere_kernel() if numba_enabled() else None
 
 
-#: :func:`~elbowroom.geometry.closest.segment_point` compiled, for the kernels that call it
-#: (a module global, like ``_fma`` below, so that the callers' disk cache stays valid).
+#: :func:`~elbowroom.geometry.closest.segment_point` and :func:`~elbowroom.geometry.closest.foot_offset`
+#: compiled, for the kernels that call them (module globals, like ``_fma`` below, so that
+#: the callers' disk cache stays valid).
 _segment_point: Any = None
+_foot_offset: Any = None
+
+
+def _compile_segment_point() -> None:
+    from numba.extending import register_jitable
+
+    from elbowroom.geometry import closest
+
+    global _segment_point, _foot_offset
+    if _foot_offset is None:
+        register_jitable(closest.foot_offset)  # callable from segment_point once it is jitted
+        _foot_offset = jit("UniTuple(float64, 3)(" + ", ".join(["float64"] * 7) + ")")(
+            closest.foot_offset
+        )
+    if _segment_point is None:
+        _segment_point = jit("UniTuple(float64, 4)(" + ", ".join(["float64"] * 10) + ")")(
+            closest.segment_point
+        )
 
 
 @functools.cache
 def _build_sphere_kernel() -> Any:
     import math
 
-    from elbowroom.geometry.closest import segment_point
-
-    global _segment_point
-    if _segment_point is None:
-        _segment_point = jit("UniTuple(float64, 4)(" + ", ".join(["float64"] * 10) + ")")(
-            segment_point
-        )
+    _compile_segment_point()
 
     @jit(
         "boolean(float64[:, :, ::1], float64[:, :, ::1], float64[::1], float64[::1], "
@@ -193,6 +206,7 @@ def _build_batch_sphere_kernel() -> Any:
     global _fma
     if _fma is None:
         _fma = _make_fma()
+    _compile_segment_point()
     fused = numpy_dot_is_fused() is True
 
     @jit(
@@ -243,13 +257,7 @@ def _build_batch_sphere_kernel() -> Any:
                     s = 0.0 + _fma(gz, wz, _fma(gy, wy, gx * wx))
                 else:
                     s = 0.0 + (gx * wx + gy * wy + gz * wz)
-                if s < 0.0:  # numpy's clip: NaN stays NaN, -0 stays -0
-                    s = 0.0
-                elif s > 1.0:
-                    s = 1.0
-                gx -= s * abx
-                gy -= s * aby
-                gz -= s * abz
+                gx, gy, gz = _foot_offset(s, gx, gy, gz, abx, aby, abz)  # numpy's clip
                 if fused:
                     dc = math.sqrt(0.0 + _fma(gz, gz, _fma(gy, gy, gx * gx)))
                 else:
