@@ -194,8 +194,10 @@ def test_bad_input(seed7: er.Robot, robots: dict[str, er.Robot]) -> None:
         InverseDynamicsController(seed7, ref, ControlOptions(avoidance=Avoidance(D_N=0.0)))
     with pytest.raises(InputError, match="d_lim"):
         Avoidance(d_lim=0.06)
-    with pytest.raises(InputError, match="exactly one of K and f_max"):
+    with pytest.raises(InputError, match=r"^avoidance\.f_max: give K or f_max, never both"):
         Avoidance(K=6.0, f_max=480.0)
+    with pytest.raises(InputError, match="exactly one of K and f_max"):
+        Avoidance(K=None)
     with pytest.raises(InputError, match="period"):
         ControlOptions(period=0.0)
     s5 = robots["seed5"]
