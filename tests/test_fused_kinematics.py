@@ -265,8 +265,11 @@ def test_fused_step_equals_the_unfused_step(name: str, obstacles: str, opts: dic
         pa, pb = fused.last_proximity, plain.last_proximity
         assert (pa is None) == (pb is None)
         if pa is not None:
-            np.testing.assert_array_equal(pa.capsule, pb.capsule)
             np.testing.assert_allclose(pa.point_arm, pb.point_arm, atol=1e-13)
+            # Two capsules that share an end can be equally near a cloud point (a tie the
+            # numpy and compiled cloud queries may break apart); then the points agree.
+            tie = (pa.capsule != pb.capsule) & (np.abs(pa.distance - pb.distance) < 1e-13)
+            np.testing.assert_array_equal(pa.capsule[~tie], pb.capsule[~tie])
             np.testing.assert_allclose(pa.point_obstacle, pb.point_obstacle, atol=1e-13)
             np.testing.assert_allclose(pa.normal, pb.normal, atol=1e-12)
             np.testing.assert_allclose(pa.velocity_obstacle, pb.velocity_obstacle, atol=0)
