@@ -284,8 +284,8 @@ def run_bench(
         scale: multiply every repetition count (default: ``ELBOWROOM_BENCH_SCALE`` or 1).
         progress: called with a short line before each measurement.
     """
-    from elbowroom.version import __version__
     from elbowroom.bench.machine import machine_info
+    from elbowroom.version import __version__
 
     cfg = settings(quick, scale)
     started = _dt.datetime.now(_dt.UTC)

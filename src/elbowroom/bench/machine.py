@@ -65,8 +65,8 @@ def _version(dist: str) -> str | None:
 
 def machine_info() -> dict[str, Any]:
     """The machine and software the benchmark runs on, for the JSON document."""
-    from elbowroom.version import __version__
     from elbowroom.geometry.compiled import numba_enabled
+    from elbowroom.version import __version__
 
     usable: int | None
     try:
