@@ -19,6 +19,7 @@ from rich.console import Console
 from elbowroom.errors import ElbowroomError
 from elbowroom.robot.model import Robot
 from elbowroom.sim.plants import PLANTS
+from elbowroom.sweep.commands import sweep_app
 
 app = typer.Typer(
     name="elbowroom",
@@ -27,6 +28,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+app.add_typer(sweep_app, name="sweep")
 
 
 @app.callback()
