@@ -1,0 +1,123 @@
+"""Placing a generated case's obstacles: the table entries, their checks, the scenario table.
+
+The rules every family keeps (:mod:`elbowroom.sweep.families`): an obstacle starts
+at least ``d_safe`` + :data:`START_MARGIN` from every link of the arm at t = 0 and
+stays above the floor (z >= 0); in an avoidable case it never comes within
+``d_safe`` + :data:`RIGID_MARGIN` of the arm's rigid part along the planned motion
+(:class:`~elbowroom.sweep.motions.Plan`); a ball that stops stops at least
+:data:`REST_CLEARANCE` from the planned arm.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from elbowroom.scene.motion import Circle, ConstantVelocity, Static, Waypoints
+from elbowroom.scene.obstacles import Obstacle
+from elbowroom.sweep.motions import ROBOTS, Plan, rnd
+
+__all__ = [
+    "AWAY",
+    "D_LIM",
+    "D_SAFE",
+    "REST_CLEARANCE",
+    "RIGID_MARGIN",
+    "START_MARGIN",
+    "ball_entry",
+    "fits",
+    "motion_params",
+    "obstacle_of",
+    "scenario_table",
+    "sim_duration",
+    "uniform",
+    "waypoints",
+]
+
+#: The avoidance distances every case writes in ``[avoidance]`` [m].
+D_SAFE = 0.05
+D_LIM = 0.01
+#: Least distance of an obstacle from every link at t = 0, beyond d_safe [m].
+START_MARGIN = 0.02
+#: Least distance of an obstacle in an avoidable case from the rigid part, beyond d_safe [m].
+RIGID_MARGIN = 0.01
+#: Least distance of a stopped obstacle from the planned arm (outside the link) [m].
+REST_CLEARANCE = 0.015
+#: How far the unavoidable family's ball goes when it leaves [m].
+AWAY = 0.3
+
+
+def obstacle_of(entry: dict[str, Any]) -> Obstacle:
+    """The :class:`Obstacle` an ``[[obstacles]]`` entry of a generated case describes."""
+    from elbowroom.geometry.shapes import Capsule, Sphere
+
+    shape: Any
+    if entry["shape"] == "sphere":
+        shape = Sphere(entry["center"], entry["radius"])
+    else:
+        shape = Capsule(entry["a"], entry["b"], entry["radius"])
+    m = entry.get("motion")
+    motion: Any = Static()
+    if m is not None:
+        if m["kind"] == "constant_velocity":
+            motion = ConstantVelocity(m["velocity"], m.get("start"), m.get("t0", 0.0))
+        elif m["kind"] == "waypoints":
+            motion = Waypoints(m["times"], m["positions"])
+        elif m["kind"] == "circle":
+            motion = Circle(m["center"], m["radius"], m["period"], m["axis"], m["phase"])
+    return Obstacle(shape, motion, name=entry.get("name", ""))
+
+
+def uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """A uniform draw in ``[lo, hi)`` as a float."""
+    return float(rng.uniform(lo, hi))
+
+
+def ball_entry(name: str, center: Any, radius: float, motion: dict[str, Any]) -> dict[str, Any]:
+    """An ``[[obstacles]]`` entry: a sphere on ``motion``."""
+    return {
+        "name": name,
+        "shape": "sphere",
+        "center": rnd(center),
+        "radius": rnd(radius),
+        "motion": motion,
+    }
+
+
+def waypoints(times: list[float], positions: list[Any]) -> dict[str, Any]:
+    """A ``waypoints`` motion table."""
+    return {"kind": "waypoints", "times": rnd(times), "positions": rnd(positions)}
+
+
+def fits(plan: Plan, entry: dict[str, Any], t_end: float, avoidable: bool = True) -> bool:
+    """The obstacle starts clear, stays above the floor and, if avoidable, off the rigid part."""
+    obs = [obstacle_of(entry)]
+    if plan.distance(obs, 0.0) < D_SAFE + START_MARGIN:
+        return False
+    if any(obs[0].position(float(t))[2] < 0.0 for t in np.linspace(0.0, t_end, 9)):
+        return False
+    return not avoidable or plan.least(obs, t_end, rigid=True) >= D_SAFE + RIGID_MARGIN
+
+
+def sim_duration(plan: Plan, rng: np.random.Generator) -> float:
+    return round(plan.duration + uniform(rng, 1.0, 1.5), 1)
+
+
+def scenario_table(
+    plan: Plan, description: str, obstacles: list[dict[str, Any]], duration: float
+) -> dict:
+    return {
+        "description": description,
+        "robot": {"builtin": plan.robot_name},
+        "task": {"space": ROBOTS[plan.robot_name]},
+        "initial": {"q": rnd(plan.q0)},
+        "trajectory": [plan.entry],
+        "obstacles": obstacles,
+        "avoidance": {"d_safe": D_SAFE, "d_lim": D_LIM},
+        "sim": {"duration": duration},
+    }
+
+
+def motion_params(plan: Plan) -> dict[str, Any]:
+    return {"motion": plan.entry["kind"], "motion_duration": plan.duration}
