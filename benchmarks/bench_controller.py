@@ -77,7 +77,7 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
     times = times[200:] * 1e6
     model, data = robot.model, robot.model.createData()
     zero = np.zeros(robot.n)
-    ee = robot._ee
+    ee = robot.ee_frame_id
     t = steps * 1e-3
     fused = ctl._fused
     if fused is None:

@@ -35,7 +35,7 @@ def median_us(fn: Callable[[], object], batches: int = 30, per_batch: int = 200)
 def bench(name: str) -> dict[str, object]:
     robot = er.load_robot(name)
     model, data = robot.model, robot.model.createData()
-    ee = robot._ee
+    ee = robot.ee_frame_id
     rng = np.random.default_rng(0)
     q = robot.random_configuration(rng)
     dq = rng.normal(size=robot.n)

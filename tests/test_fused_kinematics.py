@@ -102,7 +102,7 @@ def _check_kinematics(model: pin.Model, frame: int, rng: np.random.Generator) ->
 def test_chain_kinematics_match_pinocchio_on_every_robot(robot: er.Robot) -> None:
     """Placements, world Jacobian, end-effector pose, Jacobian and drift J' q' vs Pinocchio."""
     assert chain_kinematics(robot.model) is not None
-    _check_kinematics(robot.model, robot._ee, np.random.default_rng(0))
+    _check_kinematics(robot.model, robot.ee_frame_id, np.random.default_rng(0))
 
 
 def test_chain_kinematics_every_joint_kind_on_a_tree() -> None:

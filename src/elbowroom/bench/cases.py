@@ -282,7 +282,7 @@ def floor_case(robot: Robot, q: np.ndarray, dq: np.ndarray, calls: int, warmup: 
     """
     model = robot.model
     data = model.createData()
-    ee = robot._ee
+    ee = robot.ee_frame_id
     k = len(q)
     qs = [np.ascontiguousarray(x) for x in q]
     dqs = [np.ascontiguousarray(x) for x in dq]

@@ -76,7 +76,7 @@ class FusedStep:
         n, m, k = ctl.n, ctl.m, geo.k
         self.n, self.m = n, m
         placements, axes, kinds = chain
-        frames = [robot._ee, *(robot._srs_frames or ())]
+        frames = [robot.ee_frame_id, *(robot.srs_frame_ids or ())]
         Fp = np.zeros((4, 4, 4))
         fparent = np.zeros(4, dtype=np.intp)
         for i, f in enumerate(frames):
@@ -153,7 +153,7 @@ class FusedStep:
             m,
             k,
             int(ctl.repulsion_on),
-            int(robot._srs_frames is not None),
+            int(robot.srs_frame_ids is not None),
             geo.joint_support.shape[0],
             int(sm.first_order),
             int(sm.has_spring),

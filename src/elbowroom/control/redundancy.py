@@ -116,8 +116,8 @@ class RedundancyController(EmergencyMonitoring, Controller):
         self._model = robot.model
         self._data = robot.model.createData()
         #: The end-effector frame (a Pinocchio frame id): the task is its pose.
-        self.ee_frame: int = robot._ee
-        self._srs = robot._srs_frames
+        self.ee_frame: int = robot.ee_frame_id
+        self._srs = robot.srs_frame_ids
         self._tau_max = np.where(np.isfinite(robot.tau_max), robot.tau_max, np.inf)
         self._tau_max_list: list[float] = self._tau_max.tolist()
         finite = np.isfinite(robot.dq_max)

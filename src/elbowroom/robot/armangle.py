@@ -47,7 +47,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def require_srs(robot: Robot) -> tuple[int, int, int]:
     """The shoulder, elbow and wrist frame ids; ElbowroomError for a non-SRS robot."""
-    frames = robot._srs_frames
+    frames = robot.srs_frame_ids
     if frames is None:
         raise ElbowroomError(
             f"robot {robot.name!r} has no arm angle: it is not a 7R SRS arm in standard DH; "
@@ -131,7 +131,7 @@ def arm_angle_jacobian(robot: Robot, q: np.ndarray) -> tuple[float, np.ndarray]:
     ``(0, zeros)`` there.
     """
     frames = require_srs(robot)
-    model, data = robot.model, robot._data
+    model, data = robot.model, robot.scratch_data
     pin.computeJointJacobians(model, data, q)
     pts = []
     jacs = []

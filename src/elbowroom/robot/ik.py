@@ -84,7 +84,7 @@ def solve_ik(
     from elbowroom.robot.dh import is_srs_standard
 
     T = check_pose(pose)
-    rows = robot._task_rows(task)
+    rows = robot.task_rows(task)
     if arm_angle is not None and not math.isfinite(arm_angle):
         raise InputError("arm_angle", arm_angle, "expected a finite angle [rad] or None")
     ref = None if q0 is None else robot.check_q(q0, "q0")

@@ -182,6 +182,31 @@ class Robot:
             )
         return int(link)
 
+    # ------------------------------------------------- model ids (read only)
+    @property
+    def ee_frame_id(self) -> int:
+        """Pinocchio frame id of the end effector."""
+        return int(self._ee)
+
+    @property
+    def link_frame_ids(self) -> tuple[int, ...]:
+        """Pinocchio frame id of each link's frame, in link order."""
+        return tuple(self._link_frames)
+
+    @property
+    def srs_frame_ids(self) -> tuple[int, int, int] | None:
+        """Pinocchio frame ids of the shoulder, elbow and wrist points (SRS arms), else None."""
+        return self._srs_frames
+
+    @property
+    def scratch_data(self) -> pin.Data:
+        """The robot's own Pinocchio data, scratch space of its queries (not thread safe)."""
+        return self._data
+
+    def task_rows(self, task: Task | None = None) -> slice:
+        """Rows of the 6-D Jacobian/twist that ``task`` uses (``pose`` 0:6, ``position`` 0:3)."""
+        return self._task_rows(task)
+
     def _task_rows(self, task: Task | None) -> slice:
         t = self.task if task is None else task
         if t == "pose":

@@ -79,7 +79,7 @@ def to_mjcf(robot: Robot, *, timestep: float = 0.001, integrator: str = "implici
     for f in model.frames:
         if f.type == pin.FrameType.BODY and f.parentJoint not in names:
             names[f.parentJoint] = f.name
-    ee = model.frames[robot._ee]
+    ee = model.frames[robot.ee_frame_id]
     children: dict[int, list[int]] = {}
     for j in range(1, model.njoints):
         children.setdefault(model.parents[j], []).append(j)

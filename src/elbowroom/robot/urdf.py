@@ -289,7 +289,7 @@ def to_urdf(robot: Robot) -> str:
     jname = {j: model.names[j] for j in range(model.njoints)}
     lname: dict[int, str] = {}
     extra: list[tuple[int, str, pin.SE3]] = []
-    for k, fid in enumerate(robot._link_frames):
+    for k, fid in enumerate(robot.link_frame_ids):
         f = model.frames[fid]
         if f.parentJoint not in lname and f.placement.isIdentity(1e-15):
             lname[f.parentJoint] = robot.link_names[k]
@@ -363,7 +363,7 @@ def to_urdf(robot: Robot) -> str:
             f'  <joint name="{name}_fixed" type="fixed"><parent link="{lname[j]}"/>'
             f'<child link="{name}"/>{_origin(placement)}</joint>'
         )
-    ee = model.frames[robot._ee]
+    ee = model.frames[robot.ee_frame_id]
     out.append('  <link name="ee"/>')
     out.append(
         f'  <joint name="ee_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'

@@ -224,8 +224,8 @@ class SimLog:
             self.ddq = (nxt - self.dq) / self.period
         model = robot.model
         data = model.createData()
-        ee = robot._ee
-        srs = robot._srs_frames
+        ee = robot.ee_frame_id
+        srs = robot.srs_frame_ids
         from elbowroom.robot.armangle import arm_angle_from_points
 
         for i in range(T):

@@ -163,7 +163,7 @@ class Payload:
 
     def inertia_in_joint(self, robot: Robot) -> tuple[int, pin.Inertia]:
         """The Pinocchio joint carrying the end effector and the payload's inertia in that joint's frame."""
-        frame = robot.model.frames[robot._ee]
+        frame = robot.model.frames[robot.ee_frame_id]
         placement = frame.placement
         lever = placement.act(np.asarray(self.com, dtype=float))
         R = placement.rotation

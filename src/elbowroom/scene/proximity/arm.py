@@ -40,7 +40,7 @@ def capsule_on_link(robot: Robot, link: int | str, a: Any, b: Any, radius: float
     from elbowroom.geometry.shape import nonnegative, vec3
 
     li = robot.link_index(link)
-    frame = robot.model.frames[robot._link_frames[li]]
+    frame = robot.model.frames[robot.link_frame_ids[li]]
     pa = frame.placement.act(vec3(a, "capsule.a"))
     pb = frame.placement.act(vec3(b, "capsule.b"))
     return LinkCapsule(li, int(frame.parentJoint), pa, pb, nonnegative(radius, "capsule.radius"))
@@ -98,7 +98,7 @@ class ArmGeometry(ProximityQueries):
         self._ids_array = np.array(self._ids, dtype=np.intp).reshape(-1, 3)
         self._init_queries(compiled)
         self._joint_of_link = np.array(
-            [robot.model.frames[f].parentJoint for f in robot._link_frames], dtype=np.intp
+            [robot.model.frames[f].parentJoint for f in robot.link_frame_ids], dtype=np.intp
         )
         # supports[j, v] = 1 when velocity index v moves joint j's frame.
         self._support = np.zeros((self.model.njoints, self.n))
