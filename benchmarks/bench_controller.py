@@ -127,8 +127,8 @@ def case(name: str, q0: np.ndarray, steps: int = 6000) -> dict[str, object]:
         tau_v, forces = np.empty(n), np.empty(k)
         kernel = proximity_repulsion_kernel()
         query = (
-            Hc, geo._ends, geo._inv_len2, geo.radius, plan.radius_sum_array, rows, t,
-            plan.radii_array, geo._ids_array, F, I, Jw, geo._support, ctl._law, tau_v, forces,
+            Hc, geo.ends_local, geo.inv_len2, geo.radius, plan.radius_sum_array, rows, t,
+            plan.radii_array, geo.capsule_ids, F, I, Jw, geo.joint_support, ctl._law, tau_v, forces,
         )  # fmt: skip
         parts = {
             "pinocchio_us": med(lambda: pin.rnea(model, data, q, dq, zero)),
