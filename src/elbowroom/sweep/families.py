@@ -20,7 +20,7 @@ Families (radii, speeds, distances in m, m/s, s):
 - ``pincer``: two balls (0.03-0.06) closing at 0.05-0.2 on a link from
   opposite sides along the link's self-motion direction, stopping 0.025-0.045 from it;
 - ``clutter``: 3-6 balls (0.03-0.06) on circles (radius 0.03-0.1, period 3-8)
-  or on splines through 3-5 waypoints (0.05-0.25 between them) near the arm;
+  or on splines through 3-5 waypoints near the arm (0.05-0.25 on average, at most 0.35);
 - ``reach_in``: a forearm (capsule of radius 0.04-0.05, 0.25-0.35 long)
   reaching in at 0.1-0.4 toward a link, its tip stopping 0.02-0.045 from it,
   holding 0.3-1.5, withdrawing;
@@ -62,6 +62,9 @@ from elbowroom.sweep.placement import (
 )
 
 __all__ = ["D_LIM", "D_SAFE", "FAMILIES", "Family", "draw", "obstacle_of"]
+
+#: Fastest a clutter ball may move along its spline [m/s].
+CLUTTER_PEAK_SPEED = 0.35
 
 Draft = tuple[dict[str, Any], dict[str, Any]]
 Draw = Callable[[Plan, np.random.Generator], "Draft | None"]
@@ -257,10 +260,14 @@ def _clutter_ball(plan: Plan, rng: np.random.Generator, i: int, t_end: float) ->
         if tg is None:
             return None
         points.append(tg.outside(R + uniform(rng, 0.02, 0.12)))
+    v = uniform(rng, 0.05, 0.25)
     times = [uniform(rng, 0.0, 0.5 * plan.duration)]
-    for a, b in itertools.pairwise(points):
-        times.append(times[-1] + max(float(np.linalg.norm(b - a)) / uniform(rng, 0.05, 0.25), 0.3))
-    return ball_entry(f"ball{i}", points[0], R, waypoints(times, points))
+    for p, q in itertools.pairwise(points):
+        times.append(times[-1] + max(float(np.linalg.norm(q - p)) / v, 0.3))
+    entry = ball_entry(f"ball{i}", points[0], R, waypoints(times, points))
+    obs = obstacle_of(entry)
+    peak = max(float(np.linalg.norm(obs.velocity(float(t)))) for t in np.linspace(0, t_end, 60))
+    return entry if peak <= CLUTTER_PEAK_SPEED else None
 
 
 def _clutter(plan: Plan, rng: np.random.Generator) -> Draft | None:

@@ -101,12 +101,14 @@ def fits(plan: Plan, entry: dict[str, Any], t_end: float, avoidable: bool = True
 
 
 def sim_duration(plan: Plan, rng: np.random.Generator) -> float:
-    return round(plan.duration + uniform(rng, 1.0, 1.5), 1)
+    """Simulated time of an avoidable case [s]: the motion and 1.5-2 s more (rounded to 0.1 s)."""
+    return round(plan.duration + uniform(rng, 1.5, 2.0), 1)
 
 
 def scenario_table(
     plan: Plan, description: str, obstacles: list[dict[str, Any]], duration: float
-) -> dict:
+) -> dict[str, Any]:
+    """The scenario table of a case (no name: the suite names it after the case id)."""
     return {
         "description": description,
         "robot": {"builtin": plan.robot_name},
@@ -120,4 +122,5 @@ def scenario_table(
 
 
 def motion_params(plan: Plan) -> dict[str, Any]:
+    """The drawn motion's parameters, for a case's ``params``."""
     return {"motion": plan.entry["kind"], "motion_duration": plan.duration}
