@@ -97,7 +97,7 @@ CATALOGUE = [
     (["trajectory[0].colour=1"], "trajectory[0].colour: unknown key"),
     (["trajectory[0].to={xyz=[0,0,0], rpq=[0,0,0]}"], "trajectory[0].to.rpq: unknown key; known: rpy, xyz"),
     (["obstacles[0].motion={kind='static', speed=1}"], "obstacles[0].motion.speed: unknown key; known: kind, position"),
-    (["sim.plant=bullet"], "sim.plant: expected 'mujoco' or 'ideal', got 'bullet'"),
+    (["sim.plant=bullet"], "sim.plant: expected 'mujoco', 'ideal' or 'kinematic', got 'bullet'"),
     (["sim.plant=ideal", "sim.integrator=implicit"], "sim.integrator: the ideal plant integrates with one of RK4, Euler"),
     (["obstacles[0].shape=cube"], "obstacles[0].shape: expected one of 'sphere', 'capsule', 'box', 'cylinder', 'point_cloud', got 'cube'"),
     (["obstacles[0]={center=[1,1,1]}"], "obstacles[0].shape: required key is missing"),
