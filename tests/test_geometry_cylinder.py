@@ -209,3 +209,14 @@ def test_a_scenario_with_a_cylinder_runs(tmp_path: Path) -> None:
     assert '"name":"post"' in page
     with pytest.raises(InputError, match=r"obstacles\[0\]\.half_length"):
         load_scenario(path, ["obstacles[0].half_length=-0.1"])
+
+
+def test_the_replay_draws_a_solid_cylinder_with_outward_faces() -> None:
+    cyl = Cylinder([0.1, 0.2, 0.3], 0.04, 0.08, axis=[1.0, 1.0, 0.0])
+    desc = cyl.replay_description(1000)
+    assert desc["kind"] == "mesh"
+    V = np.asarray(desc["vertices"])
+    assert np.abs(cylinder_sdf(V, cyl)).max() < 1e-12  # every vertex on the surface
+    for face in desc["faces"]:
+        n = np.cross(V[face[1]] - V[face[0]], V[face[2]] - V[face[0]])
+        assert n @ (V[face].mean(axis=0) - cyl.center) > 0  # wound outward

@@ -16,7 +16,16 @@ from elbowroom.errors import (
     UnknownNameError,
     UnreachableError,
 )
-from elbowroom.geometry import Box, Capsule, PointCloud, Proximity, Shape, Sphere, distance
+from elbowroom.geometry import (
+    Box,
+    Capsule,
+    Cylinder,
+    PointCloud,
+    Proximity,
+    Shape,
+    Sphere,
+    distance,
+)
 from elbowroom.robot import (
     DHJoint,
     IKSolution,
@@ -57,6 +66,7 @@ __all__ = [
     "Circle",
     "ConstantVelocity",
     "ControlOptions",
+    "Cylinder",
     "DHJoint",
     "ElbowroomError",
     "Emergency",

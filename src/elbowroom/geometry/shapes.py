@@ -454,17 +454,18 @@ class Cylinder(Shape):
         return MjGeom("cylinder", (self.radius, self.half_length, 0.0), rotation=self.R)
 
     def replay_description(self, max_points: int) -> dict[str, Any]:
-        """Drawn as points on its surface (``cloud``): rings on the side and on both caps."""
-        theta = np.linspace(0.0, 2.0 * math.pi, 48, endpoint=False)
-        ring = np.column_stack((np.cos(theta), np.sin(theta)))
-        R, r, h = self.R, self.radius, self.half_length
-        local = [np.column_stack((r * ring, np.full(48, z))) for z in np.linspace(-h, h, 12)]
-        for z in (-h, h):
-            local += [np.column_stack((f * r * ring, np.full(48, z))) for f in (0.25, 0.5, 0.75)]
-        pts = self.center + np.vstack(local) @ R.T
-        if len(pts) > max_points:
-            pts = pts[np.linspace(0, len(pts) - 1, max_points).astype(int)]
-        return {"kind": "cloud", "count": len(pts), "points": pts}
+        """``mesh``: ``vertices`` (a 32-sided prism) and outward-wound ``faces``."""
+        k = 32
+        theta = np.linspace(0.0, 2.0 * math.pi, k, endpoint=False)
+        ring = self.radius * np.column_stack((np.cos(theta), np.sin(theta)))
+        h = self.half_length
+        local = np.vstack(
+            (np.column_stack((ring, np.full(k, -h))), np.column_stack((ring, np.full(k, h))))
+        )
+        vertices = self.center + local @ self.R.T
+        sides = [[i, (i + 1) % k, k + (i + 1) % k, k + i] for i in range(k)]
+        caps = [list(range(k - 1, -1, -1)), list(range(k, 2 * k))]
+        return {"kind": "mesh", "vertices": vertices.tolist(), "faces": sides + caps}
 
     def __repr__(self) -> str:
         return (

@@ -81,6 +81,12 @@ L.push({z:P[2],draw(g){const gr=g.createRadialGradient(P[0]-0.35*R,P[1]-0.4*R,0.
 gr.addColorStop(0,rgb(col,0.6));gr.addColorStop(0.55,rgb(col,0));gr.addColorStop(1,rgb(col,-0.45));
 g.globalAlpha=alpha;g.fillStyle=gr;g.beginPath();g.arc(P[0],P[1],R,0,2*Math.PI);g.fill();
 if(outline){g.strokeStyle=rgb(col,-0.6);g.lineWidth=1;g.stroke();}g.globalAlpha=1;}});}
+function mesh(L,C,s,off,col,alpha){const V=s.vertices.map(p=>add(p,off));
+for(const f of s.faces){let n=cross(sub(V[f[1]],V[f[0]]),sub(V[f[2]],V[f[0]]));const ln=Math.hypot(...n);if(ln<1e-12)continue;n=mul(n,1/ln);
+let c=[0,0,0];for(const q of f)c=add(c,V[q]);c=mul(c,1/f.length);if(dot(n,sub(C.eye,c))<=0)continue;
+const pts=f.map(q=>C.p(V[q]));if(pts.some(P=>P[2]<1e-3))continue;const sh=0.55*Math.max(0,dot(n,C.light))-0.35;
+L.push({z:C.p(c)[2],draw(g){g.globalAlpha=alpha;g.fillStyle=rgb(col,sh);g.beginPath();g.moveTo(pts[0][0],pts[0][1]);
+for(let q=1;q<pts.length;q++)g.lineTo(pts[q][0],pts[q][1]);g.closePath();g.fill();g.globalAlpha=1;}});}}
 function box(L,C,s,off,col,alpha){const c=add(s.center,off),R=s.R,h=s.half;
 const ax=[0,1,2].map(i=>[R[0][i],R[1][i],R[2][i]]);
 for(let i=0;i<3;i++)for(const sg of[-1,1]){const n=mul(ax[i],sg),fc=add(c,mul(n,h[i]));
@@ -137,6 +143,7 @@ if(layers.obstacles)for(let j=0;j<v.m;j++){const s=v.obstacles[j],off=vec(v.offs
 if(s.kind==="sphere")sphere(L,C,add(s.center,off),s.radius,OBST,0.88,true);
 else if(s.kind==="capsule")capsule(L,C,add(s.a,off),add(s.b,off),s.radius,OBST,0.88,1);
 else if(s.kind==="box")box(L,C,s,off,OBST,0.88);
+else if(s.kind==="mesh")mesh(L,C,s,off,OBST,0.88);
 else{const P=v.clouds[j],col=rgb(OBST,-0.25);for(let q=0;q<s.count;q++){const x=C.p([P[3*q]+off[0],P[3*q+1]+off[1],P[3*q+2]+off[2]]);
 if(x[2]<1e-3)continue;const R=Math.max(1.2,Math.min(3,0.003*C.Fp/x[2]));
 L.push({z:x[2],draw(g){g.fillStyle=col;g.fillRect(x[0]-R,x[1]-R,2*R,2*R);}});}}}
