@@ -18,6 +18,7 @@ from elbowroom.control.base import Controller
 from elbowroom.control.baselines import GradientProjection, NoAvoidance, VelocityDamperQP
 from elbowroom.control.config import ControlOptions
 from elbowroom.control.kinematic import VelocityController
+from elbowroom.control.neo import NeoController
 from elbowroom.control.osc import InverseDynamicsController
 from elbowroom.errors import InputError, UnknownNameError, relabel
 from elbowroom.robot.model import Robot
@@ -92,6 +93,11 @@ CONTROLLER_KINDS: dict[str, ControllerKind] = {
     "qp_dampers": ControllerKind(
         VelocityDamperQP,
         "baseline: NEO-style QP with velocity dampers (velocity)",
+    ),
+    "neo": ControllerKind(
+        NeoController,
+        "peer: NEO (Haviland & Corke 2021) on Robotics Toolbox for Python "
+        "(velocity; the peers extra)",
     ),
 }
 
