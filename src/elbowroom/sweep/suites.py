@@ -32,7 +32,7 @@ from elbowroom.sweep.families import FAMILIES, draw
 __all__ = ["STANDARD_MIX", "SUITES", "TRIES", "Suite", "case_toml", "cases", "generate"]
 
 #: Draws of one case before it is given up.
-TRIES = 40
+TRIES = 100
 
 _ROBOT_ORDER = ("seed7", "panda", "iiwa14", "seed5")
 
