@@ -267,8 +267,8 @@ def test_a_row_is_reproduced_by_elbowroom_run(
 @pytest.mark.skipif(
     importlib.util.find_spec("elbowroom.sweep.suites") is None, reason="no case generator yet"
 )
-def test_show_prints_the_generators_case(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+def test_show_then_run_reproduces_the_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from elbowroom.sweep.suites import cases
 
@@ -277,6 +277,17 @@ def test_show_prints_the_generators_case(
     text = capsys.readouterr().out
     assert tomllib.loads(text) == case.table
     assert "--set control.controller=velocity" in text
+    path = tmp_path / f"{case.id}.toml"
+    path.write_text(text)
+    controller = SWEEP_CONTROLLERS["A"]
+    row = run_one(case, controller)
+    args = [f"--set={o}" for o in controller.overrides]
+    _cli(monkeypatch, "run", str(path), "--no-figures", "--out", str(tmp_path / "run"), *args)
+    ran = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    stored = json.loads(row["metrics_json"])
+    for key in WALL_CLOCK_KEYS:
+        stored.pop(key, None)
+    assert {k: ran[k] for k in stored} == stored
 
 
 def _cli(monkeypatch: pytest.MonkeyPatch, *argv: str) -> int:
@@ -345,6 +356,9 @@ def test_another_sweeps_results_are_refused(baseline: Path) -> None:
         run_sweep(SUITE, None, 1, baseline, resume=True, progress=False, case_list=CASES)
     with pytest.raises(InputError, match="already holds results"):
         _sweep(baseline)
+    changed = [_case("crossing", "crossing", "avoidable", 0.6, 0), CASES[1]]
+    with pytest.raises(InputError, match="digest"):
+        run_sweep(SUITE, None, 0, baseline, resume=True, progress=False, case_list=changed)
     assert (baseline / RESULTS_FILE).stat().st_mtime_ns == before
 
 

@@ -312,6 +312,15 @@ def run_sweep(
     start = time.perf_counter()
     try:
         done = store.done()
+        stored = store.digests()
+        for c in cases:
+            if stored.get(c.id, c.digest) != c.digest:
+                raise InputError(
+                    "results",
+                    str(store.path),
+                    f"stores case {c.id} with digest {stored[c.id]}, but it is generated as "
+                    f"{c.digest} now (another generator version); choose another --out",
+                )
         tasks = [(c, k) for c in cases for k in runnable if (c.id, k.name) not in done]
         total = len(cases) * len(runnable)
         count = workers or len(os.sched_getaffinity(0)) or 1

@@ -92,7 +92,9 @@ def sweep_figures(
             ]
         )
         if d.size:
-            ax.step(d, np.arange(1, d.size + 1) / d.size, where="post", label=c, color=colours[c])
+            x = np.concatenate([d[:1], d])
+            y = np.arange(d.size + 1) / d.size  # 0 below the first run, 1 from the last
+            ax.step(x, y, where="post", label=c, color=colours[c])
     ax.axvline(0.0, color="k", lw=0.8, ls="--")
     ax.set_xlabel("minimum distance over the run [mm] (< 0: penetration)")
     ax.set_ylabel("fraction of runs")
@@ -111,8 +113,8 @@ def sweep_figures(
             and r["ee_error_dynamic_max_m"] is not None
         ]
         if pts:
-            x, y = zip(*pts, strict=True)
-            ax.scatter(x, np.maximum(y, 1e-6), s=14, alpha=0.7, label=c, color=colours[c])
+            clear, err = np.array(pts).T
+            ax.scatter(clear, np.maximum(err, 1e-6), s=14, alpha=0.7, label=c, color=colours[c])
     ax.axvline(0.0, color="k", lw=0.8, ls="--")
     ax.set_yscale("log")
     ax.set_xlabel("minimum distance [mm]")
@@ -132,8 +134,8 @@ def _fmt(value: Any, scale: float = 1.0, spec: str = ".1f") -> str:
 #: Table columns: heading, key, scale, format.
 TABLE = (
     ("runs", "runs", 1.0, ".0f"),
-    ("success", "success_rate", 100.0, ".1f"),
-    ("95 % CI", None, 100.0, ".1f"),
+    ("success %", "success_rate", 100.0, ".1f"),
+    ("95 % CI [%]", None, 100.0, ".1f"),
     ("collision %", "collision_rate", 100.0, ".1f"),
     ("clearance p1 [mm]", "clearance_p1_m", 1e3, ".1f"),
     ("p5 [mm]", "clearance_p5_m", 1e3, ".1f"),

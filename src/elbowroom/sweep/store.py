@@ -202,6 +202,10 @@ class ResultStore:
         """The (case id, controller) pairs already stored."""
         return {(a, b) for a, b in self._db.execute("SELECT case_id, controller FROM runs")}
 
+    def digests(self) -> dict[str, str]:
+        """The scenario digest stored for each case id."""
+        return dict(self._db.execute("SELECT DISTINCT case_id, digest FROM runs").fetchall())
+
     def write(self, row: Mapping[str, Any]) -> None:
         """Store one run's row (:func:`~elbowroom.sweep.execute.run_one`'s) in one transaction."""
         values = [_sql(row.get(c)) for c in COLUMNS]
