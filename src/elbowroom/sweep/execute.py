@@ -158,13 +158,16 @@ def _pool(tasks: Sequence[Task], workers: int) -> Iterator[dict[str, Any]]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = multiprocessing.get_context("spawn")  # no inherited threads, locks or caches
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
         futures = {pool.submit(run_one, *task): task for task in tasks}
         for future in as_completed(futures):
             try:
                 yield future.result()
             except Exception as exc:  # the worker process itself failed
                 yield _error_row(futures[future], exc)
+    finally:  # on Ctrl-C: the runs not started are dropped, those running finish
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _probe(address: str) -> None:
@@ -326,7 +329,11 @@ def run_sweep(
         count = workers or len(os.sched_getaffinity(0)) or 1
         remaining = {c.id: sum((c.id, k.name) not in done for k in runnable) for c in cases}
         finished_cases = sum(v == 0 for v in remaining.values())
-        results = _pool(tasks, count) if backend == "pool" else _ray(tasks, workers, ray_address)
+        results = (
+            _pool(tasks, min(count, len(tasks)) or 1)
+            if backend == "pool"
+            else _ray(tasks, workers, ray_address)
+        )
         bar = _progress_bar(total, len(cases), len(runnable)) if progress else None
         if bar is not None:
             bar.start()
