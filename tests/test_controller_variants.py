@@ -12,7 +12,7 @@ from elbowroom.control.baselines import GradientProjection, NoAvoidance, Velocit
 from elbowroom.control.config import Avoidance, ControlOptions, TaskGains
 from elbowroom.control.kinematic import VelocityController
 from elbowroom.control.registry import CONTROLLERS, make_controller
-from elbowroom.errors import ElbowroomError
+from elbowroom.errors import ElbowroomError, MissingExtraError
 from elbowroom.geometry.shapes import Sphere
 from elbowroom.scene.obstacles import Obstacle, Waypoints, obstacle_set
 from plant import simulate
@@ -109,7 +109,11 @@ def test_velocity_gain_must_be_stable(seed7: er.Robot) -> None:
 def test_registry(seed7: er.Robot) -> None:
     ref = line_from(seed7, Q_ELBOW, [0.0, 0.0, 0.01], 1.0)
     for name in CONTROLLERS:
-        ctl = make_controller(name, seed7, ref)
+        try:
+            ctl = make_controller(name, seed7, ref)
+        except MissingExtraError as exc:  # a peer (neo) without its extra: said, not faked
+            assert name == "neo" and "elbowroom[peers]" in str(exc)
+            continue
         assert ctl.mode in ("torque", "velocity")
     with pytest.raises(ElbowroomError, match="unknown controller 'osc'"):
         make_controller("osc", seed7, ref)
