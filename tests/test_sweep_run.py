@@ -165,7 +165,7 @@ def test_worker_exception_is_a_stored_error(tmp_path: Path) -> None:
     bad = Case("broken-seed7-0000", "broken", "seed7", "avoidable", {"robot": {"builtin": "seed7"}})
     row = run_one(bad, SWEEP_CONTROLLERS["none"])
     assert row["outcome"] == "error" and not row["success"] and row["error"]
-    run_sweep(SUITE, None, 0, tmp_path, controllers=["none"], progress=False, case_list=[bad])
+    run_sweep(SUITE, None, 0, tmp_path, controllers=["none"], progress=True, case_list=[bad])
     (stored,) = _stored(tmp_path)
     assert stored["outcome"] == "error" and "initial" in stored["error"]
 

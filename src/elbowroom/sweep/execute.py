@@ -242,9 +242,9 @@ def _progress_bar(total: int, cases: int, controllers: int) -> Any:
     from rich.text import Text
 
     class RateColumn(ProgressColumn):
-        def render(self, task: Any) -> Text:
-            speed = task.finished_speed or task.speed
-            return Text("-" if speed is None else f"{speed:.2f} runs/s")
+        def render(self, task: Any) -> Text:  # runs of this call over its wall time
+            done, elapsed = task.completed - task.fields["first"], task.elapsed
+            return Text(f"{done / elapsed:.2f} runs/s" if done and elapsed else "- runs/s")
 
     bar = Progress(
         TextColumn("[bold]sweep[/]"),
@@ -338,7 +338,11 @@ def run_sweep(
         if bar is not None:
             bar.start()
             job = bar.add_task(
-                "sweep", total=total, completed=total - len(tasks), cases=finished_cases
+                "sweep",
+                total=total,
+                completed=total - len(tasks),
+                cases=finished_cases,
+                first=total - len(tasks),
             )
         try:
             for row in results:
