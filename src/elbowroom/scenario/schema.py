@@ -48,7 +48,7 @@ from elbowroom.scenario.fields import (
 )
 from elbowroom.scenario.keys import apply_overrides, touches_variants, validation_error
 from elbowroom.scenario.sections import CameraSection, ObstacleSpec
-from elbowroom.sim.plants import PLANTS
+from elbowroom.sim.plants import PLANTS, check_integrator
 from elbowroom.trajectory.entries import TrajectoryEntry
 
 __all__ = ["DEFAULT_CONTROLLER", "Scenario", "parse_scenario"]
@@ -269,9 +269,8 @@ class SimSection(Section):
 
     @model_validator(mode="after")
     def _consistent(self) -> SimSection:
-        if self.integrator is not None and self.integrator not in _PLANT_INTEGRATORS[self.plant]:
-            known = ", ".join(_PLANT_INTEGRATORS[self.plant])
-            raise issue("integrator", f"the {self.plant} plant integrates with one of {known}")
+        if self.integrator is not None:
+            forward(lambda: check_integrator(self.plant, str(self.integrator)), "sim")
         if self.substeps is not None and self.timestep is not None:
             raise issue("timestep", "give substeps or timestep, not both")
         return self

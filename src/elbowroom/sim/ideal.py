@@ -23,9 +23,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.errors import InputError
 from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationError
-from elbowroom.sim.plants import PLANTS
+from elbowroom.sim.plants import PLANTS, check_integrator
 
 if TYPE_CHECKING:
     from elbowroom.robot.model import Robot
@@ -64,12 +63,7 @@ class IdealPlant(Plant):
         **servo: Any,
     ) -> None:
         super().__init__(robot, obstacles, substeps=substeps, **servo)
-        if integrator not in INTEGRATORS:
-            raise InputError(
-                "sim.integrator",
-                integrator,
-                f"the ideal plant integrates with one of {', '.join(INTEGRATORS)}",
-            )
+        check_integrator("ideal", integrator)
         self.integrator = integrator
         self.model: pin.Model = pin.Model(robot.model)
         if payload is not None:

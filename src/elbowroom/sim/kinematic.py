@@ -18,6 +18,7 @@ import numpy as np
 from elbowroom.errors import InputError
 from elbowroom.sim.ideal import IdealPlant
 from elbowroom.sim.plant import SimulationError, VelocityCommand
+from elbowroom.sim.plants import check_integrator
 
 if TYPE_CHECKING:
     from elbowroom.robot.model import Robot
@@ -47,8 +48,7 @@ class KinematicPlant(IdealPlant):
         integrator: str = "exact",
         **options: Any,
     ) -> None:
-        if integrator != "exact":
-            raise InputError("sim.integrator", integrator, "the kinematic plant integrates 'exact'")
+        check_integrator("kinematic", integrator)
         options.pop("friction", None)
         options.pop("payload", None)
         super().__init__(robot, obstacles, **options)

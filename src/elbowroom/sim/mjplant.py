@@ -21,10 +21,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from elbowroom.errors import InputError
 from elbowroom.sim.mjscene import add_obstacles, add_payload
 from elbowroom.sim.plant import Contact, Friction, Payload, Plant, SimulationError
-from elbowroom.sim.plants import PLANTS
+from elbowroom.sim.plants import PLANTS, check_integrator
 
 if TYPE_CHECKING:
     from elbowroom.robot.model import Robot
@@ -66,12 +65,7 @@ class MujocoPlant(Plant):
         **servo: Any,
     ) -> None:
         super().__init__(robot, obstacles, substeps=substeps, **servo)
-        if integrator not in INTEGRATORS:
-            raise InputError(
-                "sim.integrator",
-                integrator,
-                f"the MuJoCo plant integrates with one of {', '.join(INTEGRATORS)}",
-            )
+        check_integrator("mujoco", integrator)
         import mujoco
 
         self._mj = mujoco

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from elbowroom.scene.obstacles import Obstacle
     from elbowroom.sim.plant import Plant
 
-__all__ = ["PLANTS", "PlantKind", "make_plant"]
+__all__ = ["PLANTS", "PlantKind", "check_integrator", "make_plant"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,21 @@ PLANTS: dict[str, PlantKind] = {
         modes=("velocity",),
     ),
 }
+
+
+def check_integrator(plant: str, integrator: str) -> str:
+    """``integrator`` if the plant ``plant`` integrates with it, else the error naming its
+    integrators (``sim.integrator``)."""
+    known = PLANTS[plant].integrators
+    if integrator not in known:
+        from elbowroom.errors import InputError
+
+        raise InputError(
+            "sim.integrator",
+            integrator,
+            f"the {plant} plant integrates with one of {', '.join(known)}",
+        )
+    return integrator
 
 
 def make_plant(
