@@ -9,9 +9,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, ClassVar, TypeVar
 
-from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    model_validator,
+)
 
 from elbowroom.errors import FieldError
 
@@ -104,3 +111,26 @@ class Section(BaseModel):
     """A scenario table: frozen, unknown keys are errors."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RecordSection(Section):
+    """A table that holds a runtime record's options: it checks itself by building the
+    record (:meth:`options`, see :func:`forward`); ``key`` is its path in the file::
+
+        class EmergencySection(RecordSection, key="emergency"): ...
+    """
+
+    _key: ClassVar[str] = ""
+
+    def __init_subclass__(cls, key: str = "", **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._key = key
+
+    def options(self) -> Any:
+        """The runtime record this table describes."""
+        raise NotImplementedError
+
+    @model_validator(mode="after")
+    def _check_record(self) -> RecordSection:
+        forward(self.options, self._key)
+        return self

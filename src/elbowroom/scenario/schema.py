@@ -40,6 +40,7 @@ from elbowroom.scenario.fields import (
     PerJoint,
     Positive,
     PositiveVec3,
+    RecordSection,
     Section,
     Vec3,
     forward,
@@ -85,7 +86,7 @@ class InitialSection(Section):
         return self
 
 
-class AvoidanceSection(Section):
+class AvoidanceSection(RecordSection, key="avoidance"):
     """``[avoidance]``: repulsion ``K`` or ``f_max``, ``d_safe``, ``d_lim``; self-motion ``M_N``, ``D_N``, ``K_N``, ``k_v``."""
 
     enabled: bool = _AV.enabled
@@ -98,11 +99,6 @@ class AvoidanceSection(Section):
     K_N: Matrix = _AV.K_N
     k_v: Positive = _AV.k_v
 
-    @model_validator(mode="after")
-    def _consistent(self) -> AvoidanceSection:
-        forward(self.options, "avoidance")
-        return self
-
     def options(self) -> Avoidance:
         """The section as :class:`~elbowroom.control.config.Avoidance` (default ``K``
         unless ``K`` or ``f_max`` is given)."""
@@ -111,7 +107,7 @@ class AvoidanceSection(Section):
         return Avoidance(K=K, **fields)
 
 
-class EmergencySection(Section):
+class EmergencySection(RecordSection, key="emergency"):
     """``[emergency]``: the emergency state (SPEC §6)."""
 
     enabled: bool = _EM.enabled
@@ -126,11 +122,6 @@ class EmergencySection(Section):
     closing_tolerance: NonNegative = _EM.closing_tolerance
     rejoin_time: NonNegative = _EM.rejoin_time
 
-    @model_validator(mode="after")
-    def _consistent(self) -> EmergencySection:
-        forward(self.options, "emergency")
-        return self
-
     def options(self) -> Emergency:
         """The section as :class:`~elbowroom.control.config.Emergency`."""
         return Emergency(**self.model_dump())
@@ -139,7 +130,7 @@ class EmergencySection(Section):
 _JL = JointLimitOptions()
 
 
-class JointLimitsSection(Section):
+class JointLimitsSection(RecordSection, key="joint_limits"):
     """``[joint_limits]``: the joint-limit potential (``margin`` [rad], ``K`` [N m rad]) and
     the guard's deceleration ``a_max`` [rad/s^2] (a number or one per joint; default from
     the torque limits) (SPEC §9)."""
@@ -148,11 +139,6 @@ class JointLimitsSection(Section):
     margin: Positive = _JL.margin
     K: NonNegative = _JL.K
     a_max: PerJoint | None = None
-
-    @model_validator(mode="after")
-    def _consistent(self) -> JointLimitsSection:
-        forward(self.options, "joint_limits")
-        return self
 
     def options(self) -> JointLimitOptions:
         """The section as :class:`~elbowroom.control.config.JointLimitOptions`."""
@@ -174,7 +160,7 @@ class GainsSection(Section):
         return TaskGains(kp=self.kp, kd=self.kd)
 
 
-class ObserverSection(Section):
+class ObserverSection(RecordSection, key="control.observer"):
     """``[control.observer]``: the momentum disturbance observer of the torque-level
     controllers: ``enabled``, ``bandwidth`` ``K_O`` [1/s] (at most ``1 / period``),
     ``max_fraction`` of ``tau_max`` bounding each joint's estimate, in (0, 1]."""
@@ -184,11 +170,6 @@ class ObserverSection(Section):
     max_fraction: Annotated[float, BeforeValidator(number), Field(gt=0, le=1)] = (
         _CO.observer.max_fraction
     )
-
-    @model_validator(mode="after")
-    def _consistent(self) -> ObserverSection:
-        forward(self.options, "control.observer")
-        return self
 
     def options(self) -> Observer:
         """The section as :class:`~elbowroom.control.disturbance.Observer`."""
