@@ -99,6 +99,18 @@ def relabel(exc: E, prefix: str, *, replace: str = "", sep: str = ".") -> E:
     return out
 
 
+def key_path(parts: Iterable[str | int], prefix: str = "") -> str:
+    """A field's dotted path: ``("obstacles", 1, "radius")`` -> ``obstacles[1].radius``
+    (below ``prefix`` when given)."""
+    out = prefix
+    for p in parts:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            out += f".{p}" if out else str(p)
+    return out
+
+
 def _short(value: Any, limit: int = 120) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -9,7 +9,7 @@ TOML ``[robot]`` table. Every error names its field path
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -23,7 +23,7 @@ from pydantic import (
     model_validator,
 )
 
-from elbowroom.errors import ModelError
+from elbowroom.errors import ModelError, key_path
 
 #: Relative tolerance of the inertia checks (positive definite, triangle inequality).
 INERTIA_RTOL = 1e-9
@@ -220,16 +220,6 @@ class DHRobotSpec(_Strict):
     source: str = ""
 
 
-def _loc(loc: Sequence[int | str], prefix: str) -> str:
-    out = prefix
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += f".{part}" if out else str(part)
-    return out
-
-
 def _model_error(exc: ValidationError, prefix: str) -> ModelError:
     """The first pydantic error as a ModelError naming its field path."""
     err = exc.errors()[0]
@@ -240,7 +230,7 @@ def _model_error(exc: ValidationError, prefix: str) -> ModelError:
         msg = "unknown key; check its spelling"
     elif err["type"] == "missing":
         msg = "required field is missing"
-    return ModelError(_loc(loc, prefix), err.get("input", None), msg)
+    return ModelError(key_path(loc, prefix), err.get("input", None), msg)
 
 
 def parse_dh_spec(data: Mapping[str, Any] | DHRobotSpec, prefix: str = "robot") -> DHRobotSpec:

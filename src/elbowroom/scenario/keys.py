@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError
 
-from elbowroom.errors import InputError
+from elbowroom.errors import InputError, key_path
 from elbowroom.scenario.sections import MOTION_KINDS, OBSTACLE_SHAPES
 
 _TAG_CHOICES = {  # from the schema's own unions, so a new shape or motion needs no edit here
@@ -79,17 +79,6 @@ def _tag_of(model: type[BaseModel]) -> str | None:
             if len(args) == 1:
                 return str(args[0])
     return None
-
-
-def key_path(parts: Iterable[str | int], prefix: str = "") -> str:
-    """``("obstacles", 1, "radius")`` -> ``obstacles[1].radius``."""
-    out = prefix
-    for p in parts:
-        if isinstance(p, int):
-            out += f"[{p}]"
-        else:
-            out += f".{p}" if out else str(p)
-    return out
 
 
 def _message(err: Mapping[str, Any], parents: list[type[BaseModel]]) -> str:
