@@ -24,6 +24,7 @@ from pydantic import (
 )
 
 from elbowroom.errors import ModelError, key_path
+from elbowroom.robot.pose import check_pose
 
 #: Relative tolerance of the inertia checks (positive definite, triangle inequality).
 INERTIA_RTOL = 1e-9
@@ -84,15 +85,8 @@ def as_transform(value: Any, field: str) -> np.ndarray:
             return TransformSpec(**value).matrix()
         except ValidationError as exc:
             raise _model_error(exc, field) from None
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (4, 4) or not np.all(np.isfinite(arr)):
-        raise ModelError(field, value, "expected a finite (4, 4) homogeneous matrix or {xyz, rpy}")
-    rot = arr[:3, :3]
-    if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-9) or np.linalg.det(rot) < 0:
-        raise ModelError(field, value, "rotation part must be orthonormal with det +1")
-    if not np.allclose(arr[3], [0, 0, 0, 1]):
-        raise ModelError(field, value, "last row must be [0, 0, 0, 1]")
-    return arr.copy()
+    expected = "a finite (4, 4) homogeneous matrix or {xyz, rpy}"
+    return check_pose(value, field, error=ModelError, expected=expected).copy()
 
 
 def inertia_matrix(value: Any) -> np.ndarray:

@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from elbowroom.errors import InputError
+from elbowroom.errors import FieldError, InputError
 
 __all__ = ["IKSolution", "check_pose", "pose_error", "rotation_error"]
 
@@ -38,14 +38,25 @@ class IKSolution:
     branch: tuple[int, ...] | None = None
 
 
-def check_pose(pose: Any, name: str = "pose") -> np.ndarray:
-    """A (4, 4) finite homogeneous matrix with an orthonormal rotation, or InputError."""
+def check_pose(
+    pose: Any,
+    name: str = "pose",
+    *,
+    error: type[FieldError] = InputError,
+    expected: str = "a finite (4, 4) homogeneous matrix",
+) -> np.ndarray:
+    """``pose`` as a (4, 4) float array if it is a finite homogeneous transform (rotation
+    orthonormal with det +1 to 1e-8, last row ``[0, 0, 0, 1]``), else ``error`` naming
+    ``name`` (an :class:`InputError` for call arguments, a :class:`ModelError` for a
+    robot description)."""
     T = np.asarray(pose, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise InputError(name, pose, "expected a finite (4, 4) homogeneous matrix")
+        raise error(name, pose, f"expected {expected}")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-8) or np.linalg.det(R) < 0:
-        raise InputError(name, pose, "rotation part must be orthonormal with det +1")
+        raise error(name, pose, "rotation part must be orthonormal with det +1")
+    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise error(name, pose, "last row must be [0, 0, 0, 1]")
     return T
 
 
