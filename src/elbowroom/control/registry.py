@@ -129,7 +129,9 @@ def make_controller(
     kind = controller_kind(name)
     kind.check_options(own)
     try:
-        return kind.cls(robot, reference, options, **own)
+        build: Any = kind.cls  # every controller takes (robot, reference, options, **own)
+        controller: Controller = build(robot, reference, options, **own)
+        return controller
     except InputError as exc:
         if exc.field in own:
             raise relabel(exc, "control.options") from None
