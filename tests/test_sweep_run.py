@@ -26,6 +26,7 @@ from elbowroom.sweep.controllers import SWEEP_CONTROLLERS, available_controllers
 from elbowroom.sweep.execute import run_one, run_sweep
 from elbowroom.sweep.report import write_sweep_report
 from elbowroom.sweep.store import RESULTS_FILE, WALL_CLOCK_KEYS, ResultStore, export_results
+from elbowroom.sweep.suites import cases
 from elbowroom.sweep.summary import percentile, summarize, wilson_interval
 
 CONTROLLERS = ("A", "none", "velocity")
@@ -46,7 +47,15 @@ def _case(scenario: str, family: str, label: Label, duration: float, k: int) -> 
     return Case(f"{family}-seed7-{k:04d}", family, "seed7", label, raw)
 
 
+def _generated() -> Case:
+    """The generator's first smoke case, on the ideal plant."""
+    case = cases("smoke", n=1)[0]
+    table = apply_overrides(case.table, ["sim.plant=ideal"])
+    return Case(case.id, case.family, case.robot, case.label, table, case.params)
+
+
 CASES = [
+    _generated(),
     _case("crossing", "crossing", "avoidable", 0.5, 0),
     _case("unavoidable", "unavoidable", "unavoidable", 0.8, 1),
 ]
@@ -264,14 +273,9 @@ def test_a_row_is_reproduced_by_elbowroom_run(
     assert {k: ran[k] for k in row["metrics"]} == row["metrics"]
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("elbowroom.sweep.suites") is None, reason="no case generator yet"
-)
 def test_show_then_run_reproduces_the_row(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from elbowroom.sweep.suites import cases
-
     case = cases("smoke", n=1)[0]
     _cli(monkeypatch, "sweep", "show", "smoke", case.id, "--n", "1")
     text = capsys.readouterr().out
@@ -356,7 +360,7 @@ def test_another_sweeps_results_are_refused(baseline: Path) -> None:
         run_sweep(SUITE, None, 1, baseline, resume=True, progress=False, case_list=CASES)
     with pytest.raises(InputError, match="already holds results"):
         _sweep(baseline)
-    changed = [_case("crossing", "crossing", "avoidable", 0.6, 0), CASES[1]]
+    changed = [_case("crossing", "crossing", "avoidable", 0.6, 0)]
     with pytest.raises(InputError, match="digest"):
         run_sweep(SUITE, None, 0, baseline, resume=True, progress=False, case_list=changed)
     assert (baseline / RESULTS_FILE).stat().st_mtime_ns == before
