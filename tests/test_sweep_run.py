@@ -379,3 +379,12 @@ def test_ray_missing_or_unreachable(
     err = _refused(monkeypatch, capsys, "run", "smoke", "--out", out, "--ray")
     assert "pip install 'elbowroom[cluster]'" in err
     assert not Path(out).exists()
+
+
+def test_report_command_prints_the_table(
+    baseline: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _cli(monkeypatch, "sweep", "report", str(baseline)) == 0
+    text = capsys.readouterr().out
+    assert "clearance p1 [mm]" in text and "95 % CI [%]" in text
+    assert all(c in text for c in CONTROLLERS) and "report.html" in text

@@ -116,6 +116,7 @@ def report(
 ) -> None:
     """Summarise a sweep: print the table, write summary.json and report.html."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from elbowroom.sweep.report import TABLE, table_rows, write_sweep_report
@@ -124,7 +125,8 @@ def report(
     console = Console() if sys.stdout.isatty() else Console(width=200)
     table = Table(title=f"sweep {summary['meta'].get('suite', '')}: {summary['cases']} cases")
     for head in ("controller", "family", *(h for h, *_ in TABLE)):
-        table.add_column(head, justify="left" if head in ("controller", "family") else "right")
+        left = head in ("controller", "family")
+        table.add_column(escape(head), justify="left" if left else "right")  # "[mm]": no markup
     for cells in table_rows(summary):
         table.add_row(*cells)
     console.print(table)
