@@ -6,17 +6,20 @@ placed against the planned path (:class:`~elbowroom.sweep.motions.Plan`), and
 returns the scenario table without its name (:func:`draw`). Every obstacle
 starts at least ``d_safe`` + :data:`START_MARGIN` from every link; in the
 avoidable families no obstacle comes within ``d_safe`` + :data:`RIGID_MARGIN`
-of the arm's rigid part (the base, and the link the task fixes) at any time, and
-a ball that stops inside ``d_safe`` of a link stops outside it.
+of the arm's rigid part (the base, and the link the task fixes) at any time;
+balls may rest on or cross the planned arm elsewhere (then only self-motion
+avoids them, which is what the sweep measures).
 
 Families (radii, speeds, distances in m, m/s, s):
 
 - ``approach``: a ball (radius 0.03-0.08) heading at 0.05-0.3 for a random
   point of a link (at the start or where the planned motion has it when the
-  ball arrives), either stopping 0.02-0.045 from the link's surface
-  (``waypoints``) or passing by at that distance (``constant_velocity``);
+  ball arrives), either stopping at a gap of -0.6 R to 0.045 from the link's
+  surface (``waypoints``) or passing by at that gap (``constant_velocity``): a
+  negative gap puts the ball on the planned arm, so that only self-motion avoids it;
 - ``crossing``: 1-3 balls (0.03-0.07) crossing the arm's workspace on straight
-  lines at 0.05-0.3, each passing 0-0.08 from a link;
+  lines at 0.05-0.3, each passing at a gap of -0.6 R to 0.08 from a link (through
+  the planned arm below zero);
 - ``pincer``: two balls (0.03-0.06) closing at 0.05-0.2 on a link from
   opposite sides along the link's self-motion direction, stopping 0.025-0.045 from it;
 - ``clutter``: 3-6 balls (0.03-0.06) on circles (radius 0.03-0.1, period 3-8)
@@ -92,7 +95,10 @@ def _approach_ball(
     R, v = uniform(rng, 0.03, 0.08), uniform(rng, 0.05, v_max)
     stop = bool(rng.random() < 0.6)
     at_start = bool(rng.random() < 0.5)
-    d = uniform(rng, D_LIM + 0.01, D_SAFE - 0.005)
+    # The gap to the link's surface where the ball rests or passes, inside d_safe; below
+    # zero (down to -0.6 R) the ball ends on or crosses the planned arm, which only
+    # self-motion then keeps clear (never the rigid part: fits() refuses that).
+    d = uniform(rng, -0.6 * R, D_SAFE - 0.005)
     if stop:
         L = min(uniform(rng, 0.1, 0.25), v * 0.9 * T)
         if L < 0.07:
@@ -113,8 +119,6 @@ def _approach_ball(
         c0 = c - w * v * t_hit
         entry = ball_entry("ball", c0, R, {"kind": "constant_velocity", "velocity": rnd(w * v)})
     if not fits(plan, entry, t_end):
-        return None
-    if stop and plan.distance([obstacle_of(entry)], t_hit) < REST_CLEARANCE:
         return None
     params = {
         "radius": rnd(R),
@@ -184,7 +188,7 @@ def _crossing(plan: Plan, rng: np.random.Generator) -> Draft | None:
             tg = plan.target(rng, t_c, min_mobility=0.05)
             if tg is None:
                 continue
-            c = tg.outside(uniform(rng, 0.0, 0.08) + R)
+            c = tg.outside(uniform(rng, -0.6 * R, 0.08) + R)  # below 0: through the planned arm
             w = perpendicular(rng, tg.normal)
             vel = {"kind": "constant_velocity", "velocity": rnd(w * v)}
             entry = ball_entry(f"ball{i}", c - w * v * t_c, R, vel)
