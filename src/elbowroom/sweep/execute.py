@@ -102,14 +102,7 @@ def case_table(case: Case, controller: SweepController) -> dict[str, Any]:
 
 def run_one(case: Case, controller: SweepController) -> dict[str, Any]:
     """Simulate one (case, controller) pair in a temporary folder: its results row."""
-    row: dict[str, Any] = {
-        "case_id": case.id,
-        "controller": controller.name,
-        "family": case.family,
-        "robot": case.robot,
-        "label": case.label,
-        "digest": case.digest,
-    }
+    row = _head(case, controller)
     try:
         from elbowroom.scenario.run import run_scenario
         from elbowroom.scenario.schema import parse_scenario
@@ -136,16 +129,23 @@ def _error_row(task: Task, exc: BaseException) -> dict[str, Any]:
     message = f"{type(exc).__name__}: {exc}"
     metrics = {"outcome": "error", "error": message}
     return {
+        **_head(case, controller),
+        "outcome": "error",
+        "success": False,
+        "error": message,
+        "metrics_json": json.dumps(metrics, sort_keys=True),
+    }
+
+
+def _head(case: Case, controller: SweepController) -> dict[str, Any]:
+    """The columns that name a row: the case, its family, robot and label, the controller."""
+    return {
         "case_id": case.id,
         "controller": controller.name,
         "family": case.family,
         "robot": case.robot,
         "label": case.label,
         "digest": case.digest,
-        "outcome": "error",
-        "success": False,
-        "error": message,
-        "metrics_json": json.dumps(metrics, sort_keys=True),
     }
 
 

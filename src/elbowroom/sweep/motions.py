@@ -234,22 +234,36 @@ class Plan:
             if int(c.link) == last
         ]
 
+    def _at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, A, B, r, null)``: the planned configuration at ``t``, its capsules and null basis."""
+        q = self.q_at(t)
+        A, B, r = self.geo.capsules_world(q)
+        return q, A, B, r, _null_basis(self.robot, q)
+
+    def _link_point(
+        self, rng: np.random.Generator, A: np.ndarray, B: np.ndarray, lo: float, hi: float
+    ) -> tuple[int, np.ndarray, np.ndarray, int] | None:
+        """A random capsule at least 0.05 m long and a point ``lo..hi`` along its axis:
+        ``(capsule, axis, point, link)``, or None for a shorter one."""
+        i = int(rng.integers(len(A)))
+        length = float(np.linalg.norm(B[i] - A[i]))
+        if length < 0.05:
+            return None
+        axis = (B[i] - A[i]) / length
+        p = A[i] + rng.uniform(lo, hi) * (B[i] - A[i])
+        return i, axis, p, int(self.geo.capsules[i].link)
+
     def target(
         self, rng: np.random.Generator, t: float, min_mobility: float = 0.1, tries: int = 30
     ) -> Target | None:
         """A random surface point of a link at ``t`` that self-motion can move along its normal."""
-        q = self.q_at(t)
-        A, B, r = self.geo.capsules_world(q)
-        null = _null_basis(self.robot, q)
+        q, A, B, r, null = self._at(t)
         for _ in range(tries):
-            i = int(rng.integers(len(A)))
-            length = float(np.linalg.norm(B[i] - A[i]))
-            if length < 0.05:
+            picked = self._link_point(rng, A, B, 0.15, 0.85)
+            if picked is None:
                 continue
-            axis = (B[i] - A[i]) / length
-            p = A[i] + rng.uniform(0.15, 0.85) * (B[i] - A[i])
+            i, axis, p, link = picked
             n = perpendicular(rng, axis)
-            link = int(self.geo.capsules[i].link)
             mob = float(np.linalg.norm(n @ self.mobility(q, link, p, null)))
             if mob >= min_mobility:
                 return Target(t, i, self.robot.link_names[link], p, axis, n, float(r[i]), mob)
@@ -260,17 +274,12 @@ class Plan:
     ) -> Target | None:
         """A random surface point of a link at ``t``, its normal along the point's main
         null-space direction (the way self-motion moves it most, at least ``min_mobility``)."""
-        q = self.q_at(t)
-        A, B, r = self.geo.capsules_world(q)
-        null = _null_basis(self.robot, q)
+        q, A, B, r, null = self._at(t)
         for _ in range(tries):
-            i = int(rng.integers(len(A)))
-            length = float(np.linalg.norm(B[i] - A[i]))
-            if length < 0.05:
+            picked = self._link_point(rng, A, B, 0.3, 0.9)
+            if picked is None:
                 continue
-            axis = (B[i] - A[i]) / length
-            p = A[i] + rng.uniform(0.3, 0.9) * (B[i] - A[i])
-            link = int(self.geo.capsules[i].link)
+            i, axis, p, link = picked
             U, S, _ = np.linalg.svd(self.mobility(q, link, p, null))
             u = U[:, 0] - (U[:, 0] @ axis) * axis
             if S[0] < min_mobility or np.linalg.norm(u) < 0.5:
