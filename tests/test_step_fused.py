@@ -86,15 +86,14 @@ def _scene() -> tuple[Any, InverseDynamicsController, Any, np.ndarray]:
 def test_fused_query_and_repulsion_match_the_separate_calls() -> None:
     with compiled_kernels(True):
         robot, ctl, obs, q0 = _scene()
+        kernel = proximity_repulsion_kernel()  # compiled here even where ELBOWROOM_COMPILED=0
     assert ctl._query_repulse is not None and ctl._null_accelerate is not None
     rng = np.random.default_rng(3)
     for k in range(20):
         q = q0 + rng.normal(size=robot.n) * 0.05
         ctl.kinematics(q, np.zeros(robot.n))
         t = 0.01 * k
-        fused = ctl.geometry.query_repulse(
-            ctl._data.oMi, obs, t, proximity_repulsion_kernel(), ctl._data.J, ctl._law
-        )
+        fused = ctl.geometry.query_repulse(ctl._data.oMi, obs, t, kernel, ctl._data.J, ctl._law)
         assert fused is not None
         prox, tau, forces = fused
         ref = ctl.geometry.query_placements(ctl._data.oMi, obs, t)
