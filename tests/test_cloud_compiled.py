@@ -74,9 +74,11 @@ def test_large_clouds_take_the_tree_and_agree(rng: np.random.Generator) -> None:
 
 
 def test_small_clouds_build_no_tree(rng: np.random.Generator) -> None:
+    """The compiled kernel scans a small cloud directly (the numpy path uses the tree)."""
     A, B, r = random_arm(rng)
     cloud = PointCloud(rng.normal(size=(500, 3)))
-    capsules_to_cloud_min(A, B, r, cloud)
+    with compiled_kernels(True):
+        capsules_to_cloud_min(A, B, r, cloud)
     assert cloud._tree is None
 
 
