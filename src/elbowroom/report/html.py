@@ -28,8 +28,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from elbowroom.errors import ElbowroomError, InputError
-from elbowroom.scenarios import scenario_path
+from elbowroom.errors import InputError
+from elbowroom.scenarios import builtin_text
 
 if TYPE_CHECKING:
     pass
@@ -206,19 +206,6 @@ def _figures(run_dir: Path, variants: list[str]) -> str:
     return "<div class=figs>" + "".join(out) + "</div>"
 
 
-def _builtin_text(source: str) -> str | None:
-    """The text of a built-in scenario named by a run's ``source`` (``builtin:NAME``).
-
-    Only built-ins: a path in a run folder's ``metrics.json`` is not followed (a
-    crafted folder would otherwise copy any file into the page)."""
-    if not source.startswith("builtin:"):
-        return None
-    try:
-        return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
-    except ElbowroomError:  # an unknown built-in: no text
-        return None
-
-
 def _scenario_section(run_dir: Path, metrics: Mapping[str, Any], given: str | None) -> str:
     if given is not None:
         text, note = given, ""
@@ -226,7 +213,7 @@ def _scenario_section(run_dir: Path, metrics: Mapping[str, Any], given: str | No
         text, note = (run_dir / "scenario.toml").read_text(encoding="utf-8"), ""
     else:
         src = str(metrics.get("source") or "")
-        found = _builtin_text(src)
+        found = builtin_text(src)  # only a built-in: a crafted folder's path is not followed
         if found is None:
             return "<p class=note>The scenario text was not saved with this run.</p>"
         text = found

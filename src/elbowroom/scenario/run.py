@@ -29,12 +29,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from elbowroom.control.registry import make_controller
-from elbowroom.errors import ElbowroomError
 from elbowroom.report.figures import write_run_figures
 from elbowroom.report.html import write_report
 from elbowroom.report.replay import ReplaySource, write_replay
 from elbowroom.scenario.build import Setup, build_runs
-from elbowroom.scenarios import scenario_path
+from elbowroom.scenarios import builtin_text
 from elbowroom.sim.log import SimLog
 from elbowroom.sim.loop import simulate
 from elbowroom.sim.metrics import compute_metrics
@@ -166,13 +165,8 @@ def scenario_text(scenario: Scenario) -> str:
 
 
 def _source_text(source: str) -> str | None:
-    if not source:
-        return None
-    if source.startswith("builtin:"):
-        try:
-            return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
-        except ElbowroomError:  # an unknown built-in: no text
-            return None
+    if not source or source.startswith("builtin:"):
+        return builtin_text(source)
     p = Path(source)
     if p.is_file():
         return p.read_text(encoding="utf-8")

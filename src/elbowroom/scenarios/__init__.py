@@ -14,7 +14,7 @@ from pathlib import Path
 
 from elbowroom.errors import UnknownNameError
 
-__all__ = ["builtin_scenarios", "scenario_path"]
+__all__ = ["builtin_scenarios", "builtin_text", "scenario_path"]
 
 
 def builtin_scenarios() -> dict[str, str]:
@@ -34,3 +34,14 @@ def scenario_path(name: str) -> Path:
     if not path.is_file():
         raise UnknownNameError("scenario", name, builtin_scenarios())
     return path
+
+
+def builtin_text(source: str) -> str | None:
+    """The text of the built-in scenario a run's ``source`` names (``builtin:NAME``);
+    None for any other source or an unknown name (no path is ever followed)."""
+    if not source.startswith("builtin:"):
+        return None
+    try:
+        return scenario_path(source.split(":", 1)[1]).read_text(encoding="utf-8")
+    except UnknownNameError:
+        return None
