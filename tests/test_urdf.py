@@ -165,6 +165,27 @@ def test_round_trip_kinematics_and_dynamics(round_trip):
             )
 
 
+def test_a_second_round_trip_writes_each_link_once(round_trip, tmp_path):
+    """A robot read back from an export already has its end effector as the link ``ee``:
+    exporting it again writes that link once (URDF parsers refuse a repeated link), and
+    the second round trip is the same robot."""
+    robot, urdf = round_trip
+    text = to_urdf(urdf)
+    root = ET.fromstring(text)
+    links = [e.get("name") for e in root.iter("link")]
+    joints = [e.get("name") for e in root.iter("joint")]
+    assert len(links) == len(set(links)) and len(joints) == len(set(joints))
+    assert links.count("ee") == 1
+    path = tmp_path / "again.urdf"
+    path.write_text(text)
+    again = Robot.from_urdf(path, ee_frame="ee")
+    rng = np.random.default_rng(7)
+    for _ in range(N_SAMPLES):
+        q = robot.random_configuration(rng)
+        np.testing.assert_allclose(again.fk(q), robot.fk(q), rtol=0, atol=1e-10)
+        _rel_close(again.mass_matrix(q), robot.mass_matrix(q), 1e-10)
+
+
 def test_round_trip_capsules(round_trip):
     robot, urdf = round_trip
     assert len(urdf.capsules) == len(robot.capsules)

@@ -124,28 +124,13 @@ def _dh_ets(rtb: Any, robot: Robot) -> Any:
     return dh.ets()
 
 
-def _urdf_text(robot: Robot) -> str:
-    """``robot.to_urdf()`` with each link and joint once (the export of a robot loaded
-    from a URDF repeats its end-effector link, which the toolbox's parser refuses)."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.fromstring(robot.to_urdf())
-    seen: set[tuple[str, str]] = set()
-    for child in list(root):
-        key = (child.tag, child.get("name", ""))
-        if child.tag in ("link", "joint") and key in seen:
-            root.remove(child)
-        seen.add(key)
-    return ET.tostring(root, encoding="unicode")
-
-
 def _urdf_ets(rtb: Any, robot: Robot) -> Any:
     """The toolbox's model of ``robot.to_urdf()``: the chain to the end effector's link,
     then the fixed transform from that link to elbowroom's end-effector frame."""
     from roboticstoolbox.models.URDF.URDFRobot import URDF_file
     from spatialmath import SE3
 
-    elinks, name, _ = URDF_file(io.StringIO(_urdf_text(robot)))
+    elinks, name, _ = URDF_file(io.StringIO(robot.to_urdf()))
     model = rtb.Robot(elinks, name=name)
     ee = robot.model.frames[robot.ee_frame_id]
     joint = ee.parentJoint

@@ -112,10 +112,18 @@ def to_urdf(robot: Robot) -> str:
             f'<child link="{name}"/>{_origin(placement)}</joint>'
         )
     ee = model.frames[robot.ee_frame_id]
-    out.append('  <link name="ee"/>')
-    out.append(
-        f'  <joint name="ee_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'
-        f'<child link="ee"/>{_origin(ee.placement)}</joint>'
-    )
+    written = set(lname.values()) | {name for _, name, _ in extra}
+    ee_link = robot.link_names[-1] if robot.link_frame_ids[-1] == robot.ee_frame_id else None
+    if ee_link != "ee":
+        # The end effector is not already a link named "ee" (a robot read back from an
+        # export is): add it, under a name no other link has.
+        name = "ee"
+        while name in written:
+            name = f"{name}_{robot.name}" if name == "ee" else f"{name}_"
+        out.append(f'  <link name="{name}"/>')
+        out.append(
+            f'  <joint name="{name}_joint" type="fixed"><parent link="{lname[ee.parentJoint]}"/>'
+            f'<child link="{name}"/>{_origin(ee.placement)}</joint>'
+        )
     out.append("</robot>")
     return "\n".join(out) + "\n"
