@@ -235,19 +235,29 @@ def test_plan_joint_refuses_close_knots() -> None:
 
 
 def _count(n: int) -> None:  # offline: python tests/test_fuzz_scenarios.py 2000
+    """Validate ``n`` mutants; run each accepted one short (0.05 s, ideal plant), as the
+    tests do; print the counts, the slowest validate and the slowest run."""
+    import tempfile
+
     counts = {"accepted": 0, "rejected": 0, "other": 0}
     rng = random.Random(16)
-    worst = 0.0
-    for i in range(n):
-        raw = mutate(DOCS[NAMES[i % len(NAMES)]], rng)
-        t0 = time.perf_counter()
-        try:
-            counts[check(raw)] += 1
-        except Exception as exc:
-            counts["other"] += 1
-            print(type(exc).__name__, str(exc)[:200])
-        worst = max(worst, time.perf_counter() - t0)
-    print(counts, f"slowest validate {worst:.2f} s")
+    worst = {"validate": 0.0, "run": 0.0}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(n):
+            raw = mutate(DOCS[NAMES[i % len(NAMES)]], rng)
+            t0 = time.perf_counter()
+            try:
+                outcome = check(raw)
+                worst["validate"] = max(worst["validate"], time.perf_counter() - t0)
+                if outcome == "accepted":
+                    t0 = time.perf_counter()
+                    outcome = check(raw, Path(tmp) / f"m{i}")
+                    worst["run"] = max(worst["run"], time.perf_counter() - t0)
+                counts[outcome] += 1
+            except Exception as exc:
+                counts["other"] += 1
+                print(type(exc).__name__, str(exc)[:200])
+    print(counts, f"slowest validate {worst['validate']:.2f} s, slowest short run {worst['run']:.2f} s")
 
 
 if __name__ == "__main__":

@@ -279,4 +279,6 @@ def test_ctrl_c_keeps_the_run_so_far_with_one_line(tmp_path: Path, group: bool) 
     assert lines[-1] == f"elbowroom: interrupted; {out} keeps the run so far", lines
     metrics = assert_valid_folder(out, partial=True)
     assert metrics["partial"].startswith("interrupted")
-    assert 500 < metrics["steps"] < 29000
+    # Some rows kept, the run cut short: how many the second before the signal gave
+    # depends on the machine's load (437 with the suite running on both cores).
+    assert 0 < metrics["steps"] < 29000

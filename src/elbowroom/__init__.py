@@ -6,9 +6,9 @@ command line start without loading Pinocchio, MuJoCo or numba until they are nee
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from elbowroom.lazy import lazy_names
 from elbowroom.version import __version__
 
 if TYPE_CHECKING:
@@ -170,15 +170,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """A public name, imported from its module on first use (then cached here)."""
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'elbowroom' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _HOME)

@@ -18,12 +18,12 @@ from rich.console import Console
 from elbowroom.errors import ElbowroomError
 from elbowroom.live.command import live as live_command
 from elbowroom.report.units import RUN_TABLE_ROWS, table_cell
-from elbowroom.robot.model import Robot
 from elbowroom.scenarios import builtin_scenarios
 from elbowroom.sim.plants import PLANTS
 from elbowroom.sweep.commands import sweep_app
 
 if TYPE_CHECKING:
+    from elbowroom.robot.model import Robot
     from elbowroom.scenario.run import RunResult
 
 app = typer.Typer(

@@ -19,17 +19,37 @@ docs/online.md describes the link and how to write the adapter for a real arm.
 
 from __future__ import annotations
 
-from elbowroom.live.clock import WallClock
-from elbowroom.live.interface import (
-    Feedback,
-    Goal,
-    GoalSink,
-    RecordingGoalSink,
-    RobotCommand,
-    RobotInterface,
-    RobotState,
-)
-from elbowroom.live.runner import LiveResult, RobotLostError, Runner, RunnerOptions
+from typing import TYPE_CHECKING
+
+from elbowroom.lazy import lazy_names
+
+if TYPE_CHECKING:
+    from elbowroom.live.clock import WallClock
+    from elbowroom.live.interface import (
+        Feedback,
+        Goal,
+        GoalSink,
+        RecordingGoalSink,
+        RobotCommand,
+        RobotInterface,
+        RobotState,
+    )
+    from elbowroom.live.runner import LiveResult, RobotLostError, Runner, RunnerOptions
+
+_HOME = {
+    "Feedback": "elbowroom.live.interface",
+    "Goal": "elbowroom.live.interface",
+    "GoalSink": "elbowroom.live.interface",
+    "LiveResult": "elbowroom.live.runner",
+    "RecordingGoalSink": "elbowroom.live.interface",
+    "RobotCommand": "elbowroom.live.interface",
+    "RobotInterface": "elbowroom.live.interface",
+    "RobotLostError": "elbowroom.live.runner",
+    "RobotState": "elbowroom.live.interface",
+    "Runner": "elbowroom.live.runner",
+    "RunnerOptions": "elbowroom.live.runner",
+    "WallClock": "elbowroom.live.clock",
+}
 
 __all__ = [
     "Feedback",
@@ -45,3 +65,5 @@ __all__ = [
     "RunnerOptions",
     "WallClock",
 ]
+
+__getattr__, __dir__ = lazy_names(__name__, _HOME)

@@ -11,21 +11,48 @@
 Scenario files and runs are :mod:`elbowroom.scenario`.
 """
 
-from elbowroom.sim.ideal import IdealPlant
-from elbowroom.sim.log import SimLog
-from elbowroom.sim.loop import LoopOptions, simulate
-from elbowroom.sim.metrics import compute_metrics
-from elbowroom.sim.mjplant import MujocoPlant
-from elbowroom.sim.output import write_csv, write_metrics, write_npz
-from elbowroom.sim.plant import (
-    Contact,
-    Friction,
-    Payload,
-    Plant,
-    SimulationError,
-    VelocityCommand,
-)
-from elbowroom.sim.plants import PLANTS, make_plant
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from elbowroom.lazy import lazy_names
+
+if TYPE_CHECKING:
+    from elbowroom.sim.ideal import IdealPlant
+    from elbowroom.sim.log import SimLog
+    from elbowroom.sim.loop import LoopOptions, simulate
+    from elbowroom.sim.metrics import compute_metrics
+    from elbowroom.sim.mjplant import MujocoPlant
+    from elbowroom.sim.output import write_csv, write_metrics, write_npz
+    from elbowroom.sim.plant import (
+        Contact,
+        Friction,
+        Payload,
+        Plant,
+        SimulationError,
+        VelocityCommand,
+    )
+    from elbowroom.sim.plants import PLANTS, make_plant
+
+_HOME = {
+    "Contact": "elbowroom.sim.plant",
+    "Friction": "elbowroom.sim.plant",
+    "IdealPlant": "elbowroom.sim.ideal",
+    "LoopOptions": "elbowroom.sim.loop",
+    "MujocoPlant": "elbowroom.sim.mjplant",
+    "PLANTS": "elbowroom.sim.plants",
+    "Payload": "elbowroom.sim.plant",
+    "Plant": "elbowroom.sim.plant",
+    "SimLog": "elbowroom.sim.log",
+    "SimulationError": "elbowroom.sim.plant",
+    "VelocityCommand": "elbowroom.sim.plant",
+    "compute_metrics": "elbowroom.sim.metrics",
+    "make_plant": "elbowroom.sim.plants",
+    "simulate": "elbowroom.sim.loop",
+    "write_csv": "elbowroom.sim.output",
+    "write_metrics": "elbowroom.sim.output",
+    "write_npz": "elbowroom.sim.output",
+}
 
 __all__ = [
     "PLANTS",
@@ -46,3 +73,5 @@ __all__ = [
     "write_metrics",
     "write_npz",
 ]
+
+__getattr__, __dir__ = lazy_names(__name__, _HOME)

@@ -181,7 +181,9 @@ def _crossing(plan: Plan, rng: np.random.Generator) -> Draft | None:
     T = plan.duration
     t_end = sim_duration(plan, rng)
     k = int(rng.integers(1, 4))
-    balls, radii, speeds = [], [], []
+    balls: list[dict[str, Any]] = []
+    radii: list[float] = []
+    speeds: list[float] = []
     for i in range(k):
         for _ in range(8):
             R, v = uniform(rng, 0.03, 0.07), uniform(rng, 0.05, 0.3)
@@ -278,7 +280,7 @@ def _clutter_ball(plan: Plan, rng: np.random.Generator, i: int, t_end: float) ->
 def _clutter(plan: Plan, rng: np.random.Generator) -> Draft | None:
     t_end = sim_duration(plan, rng)
     k = int(rng.integers(3, 7))
-    balls = []
+    balls: list[dict[str, Any]] = []
     for i in range(k):
         for _ in range(10):
             entry = _clutter_ball(plan, rng, i, t_end)
