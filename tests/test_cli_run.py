@@ -7,15 +7,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from incli import run_cli
+
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "elbowroom.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=cwd,
-    )
+    return run_cli(*args, cwd=cwd)
 
 
 def test_run_writes_metrics_series_and_figures(tmp_path: Path) -> None:

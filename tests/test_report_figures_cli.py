@@ -15,17 +15,13 @@ import numpy as np
 import pytest
 
 from elbowroom.files import LOCK_NAME
+from incli import run_cli
 
 SHORT = ("--plant", "ideal", "--set", "sim.duration=0.5")
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "elbowroom.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    return run_cli(*args)
 
 
 def pngs(folder: Path) -> set[str]:
