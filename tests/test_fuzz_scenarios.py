@@ -256,8 +256,16 @@ def _count(n: int) -> None:  # offline: python tests/test_fuzz_scenarios.py 2000
                 counts[outcome] += 1
             except Exception as exc:
                 counts["other"] += 1
-                print(type(exc).__name__, str(exc)[:200])
-    print(counts, f"slowest validate {worst['validate']:.2f} s, slowest short run {worst['run']:.2f} s")
+                spent = time.perf_counter() - t0
+                print(
+                    f"mutant {i} of {NAMES[i % len(NAMES)]} ({spent:.2f} s):",
+                    type(exc).__name__,
+                    str(exc)[:200],
+                )
+    print(
+        counts,
+        f"slowest validate {worst['validate']:.2f} s, slowest short run {worst['run']:.2f} s",
+    )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Skipped, with the reason, without the ``peers`` extra (roboticstoolbox-python).
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -22,12 +23,15 @@ from elbowroom.errors import InputError, MissingExtraError
 from elbowroom.robot.library import builtin
 
 PEER = "roboticstoolbox-python is not installed (the peers extra: pip install 'elbowroom[peers]')"
-rtb: Any
-try:
-    import roboticstoolbox as rtb
-except ImportError:
-    rtb = None
-needs_peer = pytest.mark.skipif(rtb is None, reason=PEER)
+# Found, not imported: the toolbox takes seconds to import, which every test worker would
+# pay while collecting; the tests that use it import it (``_rtb()``).
+needs_peer = pytest.mark.skipif(importlib.util.find_spec("roboticstoolbox") is None, reason=PEER)
+
+
+def _rtb() -> Any:
+    import roboticstoolbox
+
+    return roboticstoolbox
 ARM3 = Path(__file__).parent / "data" / "arm3.urdf"
 
 
@@ -129,7 +133,7 @@ def test_manipulability_jacobian_equals_toolbox(name: str) -> None:
 
     robot = builtin(name)
     ets = rtb_chain(robot)
-    model = rtb.Robot(ets)
+    model = _rtb().Robot(ets)
     rows = slice(0, 6) if robot.task == "pose" else slice(0, 3)
     axes: Literal["all", "trans"] = "all" if robot.task == "pose" else "trans"
     rng = np.random.default_rng(5)
@@ -156,7 +160,7 @@ def _controller(name: str = "seed7", **own: Any) -> Any:
 @needs_peer
 def test_joint_dampers_equal_toolbox() -> None:
     ctl, _ = _controller("panda")
-    model = rtb.Robot(ctl.ets)
+    model = _rtb().Robot(ctl.ets)
     rng = np.random.default_rng(2)
     for _ in range(20):
         q = ctl.robot.random_configuration(rng)

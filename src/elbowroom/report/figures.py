@@ -135,7 +135,10 @@ def _emergency_spans(ax: Any, t: np.ndarray, flags: np.ndarray, color: str) -> N
 
 
 def _legend_outside(ax: Any) -> None:
-    """The axes' legend right of it (outside the plot: it covers no curve)."""
+    """The axes' legend right of it (outside the plot: it covers no curve); none when no
+    curve has a label (a run without variants)."""
+    if not ax.get_legend_handles_labels()[0]:
+        return
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
