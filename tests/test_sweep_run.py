@@ -108,12 +108,10 @@ def test_rows_per_case_and_controller(baseline: Path) -> None:
     assert meta["suite"] == SUITE and meta["seed"] == "0" and meta["format"].startswith("elbowroom")
 
 
-def test_same_seed_same_rows(baseline: Path, tmp_path: Path) -> None:
-    _sweep(tmp_path, workers=1)
-    assert _stored(tmp_path) == _stored(baseline)
-
-
 def test_two_workers_same_rows(baseline: Path, tmp_path: Path) -> None:
+    """A second sweep with the same seed stores the same metrics (wall times aside), here
+    on two workers against the baseline's one: the same seed gives the same rows whatever
+    runs them (also Ray's and a resumed sweep's, below)."""
     result = _sweep(tmp_path, workers=2)
     assert result.workers == 2
     assert _stored(tmp_path) == _stored(baseline)
