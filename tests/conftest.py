@@ -67,8 +67,29 @@ SLOW_TESTS = (
 )
 
 
+#: The files that take longest (about 40-110 s each of a 2-core run's test time, measured
+#: with ``--durations=0``), longest first. They are collected first, so that the parallel
+#: workers (``--dist loadfile``: a file runs on one worker) start them early and end on
+#: short files, not with one worker busy on a long file while the other waits.
+LONGEST_FIRST = (
+    "test_sweep_run.py",
+    "test_geometry.py",
+    "test_scenarios_closed_loop.py",
+    "test_live_emulator.py",
+    "test_protective.py",
+    "test_cli_run.py",
+    "test_report_figures_cli.py",
+    "test_bench.py",
+    "test_scenario_run.py",
+    "test_examples.py",
+    "test_disturbance.py",
+)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     slow = pytest.mark.slow
     for item in items:
         if item.path.name in SLOW_FILES or item.nodeid.startswith(SLOW_TESTS):
             item.add_marker(slow)
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept within
