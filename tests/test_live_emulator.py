@@ -109,6 +109,10 @@ def test_a_short_run_writes_the_run_folder_and_its_bag(tmp_path: Path) -> None:
     with np.load(out / "timeseries.npz") as z:
         t, q = z["t"], z["q"]
     rows = np.arange(0, len(t), 2)  # joint states every 2 ms
+    # The bag is in time order; the log's rows are in the order they ran, and a state
+    # that came late answers its own period again, one period before the row that was
+    # predicted while it was awaited (runner, step 2): compare in time order.
+    rows = rows[np.argsort(t[rows], kind="stable")]
     joints = messages["/joint_states"]
     assert len(joints) == math.ceil(len(t) / 2) == len(rows)
     stamps = np.array([s for s, _ in joints]) * 1e-9
