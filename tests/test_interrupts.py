@@ -134,3 +134,24 @@ def test_an_interrupt_inside_an_extensions_exec_is_still_exit_130(
     else:
         assert done.returncode == 130, done.stderr
         assert done.stderr.strip().splitlines() == ["elbowroom: interrupted"], done.stderr
+
+
+_ENDED = """
+import atexit, signal, sys
+import elbowroom.cli
+def fake():
+    atexit.register(lambda: print("at exit:", signal.getsignal(signal.SIGINT) == signal.SIG_IGN))
+    print("done")
+elbowroom.cli.main = fake
+from elbowroom.entry import main
+main()
+"""
+
+
+def test_an_interrupt_after_the_command_has_ended_is_ignored() -> None:
+    """Once the command has said what it did, SIGINT is ignored for the shutdown: an
+    interrupt there ended a completed run by SIGINT (status -2, no line), 1 time in 12
+    when sent in the last half second of a short run."""
+    r = subprocess.run([sys.executable, "-c", _ENDED], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["done", "at", "exit:", "True"], r.stdout

@@ -22,7 +22,8 @@ program rather than being lost.
 Once an interrupt has been seen, the process ends through :func:`_end` (exit
 handlers, flushed streams, ``os._exit``) rather than the interpreter's shutdown,
 which can re-raise the signal and turn exit status 130, or a run that completed
-despite the interrupt, into death by SIGINT.
+despite the interrupt, into death by SIGINT. Once the command has ended, SIGINT is
+ignored: an interrupt during the shutdown has nothing left to stop.
 """
 
 from __future__ import annotations
@@ -99,9 +100,25 @@ def main() -> None:
             raise
         print("elbowroom: interrupted", file=sys.stderr)
         code = STATUS
+    _ignore_interrupts(flag)
     if flag.raised:
         _end(code)
     raise SystemExit(code)
+
+
+def _ignore_interrupts(flag: _Flag) -> None:
+    """From here the command has ended and said what it did: an interrupt now (the
+    interpreter's shutdown takes a moment) has nothing left to stop, and would end the
+    process by SIGINT, with no line and status -2, after a run that completed. One that
+    lands before the handler is replaced only counts as seen."""
+    for _ in range(3):
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            return
+        except KeyboardInterrupt:
+            flag.raised = True
+        except ValueError:  # not the main thread (embedded): the handler is not ours
+            return
 
 
 def _end(code: Any) -> NoReturn:
