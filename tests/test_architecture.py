@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src" / "elbowroom"
 MAX_LINES = 500
 
@@ -177,3 +179,17 @@ def test_the_version_is_the_projects() -> None:
 
     project = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["project"]
     assert __version__ == project["version"]
+
+
+@pytest.mark.parametrize("package", ["elbowroom", "elbowroom.sim", "elbowroom.live"])
+def test_lazy_packages_list_each_name_once_and_every_name_imports(package: str) -> None:
+    """A package whose names are imported on first use lists them three times: under
+    ``TYPE_CHECKING`` and in ``__all__`` for static tools, in ``_HOME`` for the import.
+    ``__all__`` and ``_HOME`` agree, and every name comes from the module it names."""
+    import importlib
+
+    module = importlib.import_module(package)
+    homes = module._HOME
+    assert set(module.__all__) - {"__version__"} == set(homes)
+    for name, home in homes.items():
+        assert getattr(module, name) is getattr(importlib.import_module(home), name), name

@@ -9,9 +9,7 @@ from pathlib import Path
 
 from incli import run_cli
 
-
-def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return run_cli(*args, cwd=cwd)
+cli = run_cli  # elbowroom ARGS, in this process
 
 
 def test_run_writes_metrics_series_and_figures(tmp_path: Path) -> None:

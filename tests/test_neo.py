@@ -32,6 +32,8 @@ def _rtb() -> Any:
     import roboticstoolbox
 
     return roboticstoolbox
+
+
 ARM3 = Path(__file__).parent / "data" / "arm3.urdf"
 
 

@@ -20,8 +20,7 @@ from incli import run_cli
 SHORT = ("--plant", "ideal", "--set", "sim.duration=0.5")
 
 
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return run_cli(*args)
+cli = run_cli  # elbowroom ARGS, in this process
 
 
 def pngs(folder: Path) -> set[str]:
