@@ -48,9 +48,11 @@ def _case(scenario: str, family: str, label: Label, duration: float, k: int) -> 
 
 
 def _generated() -> Case:
-    """The generator's first smoke case, on the ideal plant."""
+    """The generator's first smoke case, on the ideal plant, ending 0.3 s after its
+    reference does (its 3.6 s at rest would be most of the sweep tests' time)."""
     case = cases("smoke", n=1)[0]
-    table = apply_overrides(case.table, ["sim.plant=ideal"])
+    rest = sum(seg["duration"] for seg in case.table["trajectory"]) + 0.3
+    table = apply_overrides(case.table, ["sim.plant=ideal", f"sim.duration={rest}"])
     return Case(case.id, case.family, case.robot, case.label, table, case.params)
 
 
@@ -282,8 +284,14 @@ def test_show_then_run_reproduces_the_row(
     path = tmp_path / f"{case.id}.toml"
     path.write_text(text)
     controller = SWEEP_CONTROLLERS["A"]
-    row = run_one(case, controller)
-    args = [f"--set={o}" for o in controller.overrides]
+    # Both sides end 0.3 s after the reference (the same override on the sweep's case
+    # and on the printed file): what is compared is the file against the sweep's table.
+    short = f"sim.duration={sum(seg['duration'] for seg in case.table['trajectory']) + 0.3}"
+    shortened = Case(
+        case.id, case.family, case.robot, case.label, apply_overrides(case.table, [short])
+    )
+    row = run_one(shortened, controller)
+    args = [f"--set={o}" for o in (*controller.overrides, short)]
     _cli(monkeypatch, "run", str(path), "--no-figures", "--out", str(tmp_path / "run"), *args)
     ran = json.loads((tmp_path / "run" / "metrics.json").read_text())
     stored = json.loads(row["metrics_json"])
