@@ -1,6 +1,7 @@
 """`elbowroom live` against the emulated robot in its own process: a short run, the
-kill behaviours, bad input. Behaviour is asserted (exit codes, lines, valid folders, the
-hold rule), never timings: this may run on a loaded machine."""
+kill behaviours, bad input (refused before anything starts, so run in the test's
+process). Behaviour is asserted (exit codes, lines, valid folders, the hold rule),
+never timings: this may run on a loaded machine."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ pytest.importorskip("zmq", reason="pyzmq (the 'online' extra) is not installed")
 
 from elbowroom.live.link import ZmqRobot, free_ports
 from elbowroom.live.record import HELD_LOST
+from incli import run_cli
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
@@ -223,7 +225,7 @@ def test_killing_the_runner_makes_the_robot_hold(tmp_path: Path) -> None:
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args: list[str], message: str, tmp_path: Path) -> None:
-    r = cli("live", *args, "--no-figures", "--out", str(tmp_path / "x"))
+    r = run_cli("live", *args, "--no-figures", "--out", str(tmp_path / "x"))
     assert r.returncode == 2, (r.stdout, r.stderr)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("elbowroom: error: ") and message in lines[0]
@@ -236,7 +238,7 @@ def test_a_port_in_use_is_one_line(tmp_path: Path) -> None:
         s.listen()
         port = s.getsockname()[1]
         for flag in ("--port", "--listen"):
-            r = cli("live", "seed", flag, str(port), "--no-figures", "--out", str(tmp_path))
+            r = run_cli("live", "seed", flag, str(port), "--no-figures", "--out", str(tmp_path))
             assert r.returncode == 2, r.stderr
             lines = r.stderr.strip().splitlines()
             assert len(lines) == 1 and lines[0].startswith(f"elbowroom: error: {flag}: is in use")
@@ -250,7 +252,7 @@ def test_a_malformed_replay_message_is_one_line(tmp_path: Path) -> None:
     bad = good.replace('"radius": 0.05', '"radius": -1')
     path = tmp_path / "streams.jsonl"
     path.write_text(good + "\n" + bad + "\n")
-    r = cli("live", "seed", "--replay", str(path), "--no-figures", "--out", str(tmp_path / "x"))
+    r = run_cli("live", "seed", "--replay", str(path), "--no-figures", "--out", str(tmp_path / "x"))
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "streams.jsonl:2: obstacle.radius: must be > 0" in lines[0]
