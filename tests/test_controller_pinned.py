@@ -9,7 +9,9 @@ Each case is a closed loop whose states are rebuilt from the *recorded* commands
 (the plant integrates the pinned torque, or follows the pinned position command),
 so the controller sees exactly the states it saw when the values were recorded,
 whatever it computes now. Every output of every step is compared to 1e-12:
-the command, every StepInfo field, and the obstacle query behind it.
+the command, every StepInfo field, and the obstacle query behind it. A nearest capsule
+may be the other one of an exact tie (two capsules meeting at the joint nearest the
+obstacle: rounding on another CPU or library build picks either), checked as a tie.
 
 Regenerate only on purpose (a deliberate change of behaviour), from the repository root::
 
@@ -229,8 +231,11 @@ PROX_FIELDS = ("distance", "point_arm", "point_obstacle", "normal", "velocity_ob
 PROX_INTS = ("link", "capsule", "joint")
 
 
-def run(name: str, pinned: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    """Run case ``name``; with ``pinned``, the plant follows the pinned commands."""
+def run(
+    name: str, pinned: dict[str, np.ndarray] | None = None, states: list[Any] | None = None
+) -> dict[str, np.ndarray]:
+    """Run case ``name``; with ``pinned``, the plant follows the pinned commands. With
+    ``states``, it receives ``(controller, obstacles, [(q, t) of each step's query])``."""
     ctl, q0, steps, obs, nan_step = CASES[name]()
     r = ctl.robot
     velocity = ctl.mode == "velocity"
@@ -240,6 +245,11 @@ def run(name: str, pinned: dict[str, np.ndarray] | None = None) -> dict[str, np.
 
     def put(key: str, value: Any) -> None:
         log.setdefault(key, []).append(np.array(value, copy=True))
+
+    queried: list[tuple[np.ndarray, float] | None] = []  # per step: the query's state
+    if states is not None:
+        states.extend((ctl, obs, queried))
+    last_prox, last_state = None, None
 
     for k in range(steps):
         q_in = q.copy()
@@ -256,6 +266,9 @@ def run(name: str, pinned: dict[str, np.ndarray] | None = None) -> dict[str, np.
             put(f, getattr(info, ATTRIBUTE.get(f, f)))
         put("status", STATUS[info.status])
         prox = ctl.last_proximity  # (after a NaN state: the previous step's, unchanged)
+        if prox is not None and prox is not last_prox:
+            last_prox, last_state = prox, (q_in.copy(), float(prox.t))
+        queried.append(last_state)
         for f in PROX_INTS:
             put("prox_" + f, np.zeros(0, dtype=np.intp) if prox is None else getattr(prox, f))
         if k % SPARSE == 0 or k == nan_step:  # the bulky fields, on every SPARSE-th step
@@ -313,13 +326,19 @@ def test_step_outputs_are_pinned(
 ) -> None:
     """Both paths, the numpy one and the optional compiled one, give the pinned numbers."""
     ref = pinned[name]
+    states: list[Any] = []
     with compiled_kernels(compiled):
-        got = run(name, ref)
+        got = run(name, ref, states)
     assert set(got) == set(ref)
+    ties = _tied_capsules(got, ref, *states)
     for key, expected in ref.items():
         actual = got[key]
         assert actual.shape == expected.shape, key
         if expected.dtype == bool or np.issubdtype(expected.dtype, np.integer):
+            if key in ("prox_capsule", "prox_link", "prox_joint") and ties:
+                expected = expected.copy()
+                for (k, j), capsule in ties.items():  # the other capsule of an exact tie
+                    expected[k, j] = capsule if key == "prox_capsule" else actual[k, j]
             np.testing.assert_array_equal(actual, expected, err_msg=f"{name}: {key}")
         else:
             # 1e-12 of the field's own scale: the compiled step factors J by QR where the
@@ -330,6 +349,29 @@ def test_step_outputs_are_pinned(
             np.testing.assert_allclose(
                 actual, expected, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{name}: {key}"
             )
+
+
+def _tied_capsules(
+    got: dict[str, np.ndarray], ref: dict[str, np.ndarray], ctl: Any, obs: Any, queried: list[Any]
+) -> dict[tuple[int, int], int]:
+    """Steps and obstacles whose nearest capsule differs from the pinned one only because
+    two capsules are exactly as near (the obstacle's nearest arm point is the joint they
+    share, so rounding picks one): ``{(step, obstacle): the capsule found}``. Anything else
+    is not a tie, and fails here."""
+    actual, expected = got["prox_capsule"], ref["prox_capsule"]
+    if actual.shape != expected.shape or actual.ndim != 2:
+        return {}
+    geo = ctl.geometry
+    ids = geo.capsule_ids
+    ties = {}
+    for k, j in zip(*np.nonzero(actual != expected), strict=True):
+        q, t = queried[k]
+        d = geo.pairs(q, obs, t).distance[:, j]
+        a, e = int(actual[k, j]), int(expected[k, j])
+        assert abs(d[a] - d[e]) <= 1e-12 and d[a] - d.min() <= 1e-12, (k, j, d, a, e)
+        assert got["prox_link"][k, j] == ids[a, 1] and got["prox_joint"][k, j] == ids[a, 2]
+        ties[(int(k), int(j))] = a
+    return ties
 
 
 # A few values written out, so that the pins do not rest on the data file alone.

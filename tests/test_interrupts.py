@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import sqlite3
 import subprocess
 import sys
 import textwrap
@@ -40,17 +41,43 @@ def test_an_interrupt_while_loading_is_one_line(delay: float) -> None:
     ), err
 
 
+def _stored_rows(out: Path) -> int:
+    """Rows the sweep in ``out`` has stored so far (0 before its store exists)."""
+    from elbowroom.errors import ElbowroomError
+    from elbowroom.sweep.store import RESULTS_FILE, ResultStore
+
+    if not (out / RESULTS_FILE).exists():
+        return 0
+    try:
+        with ResultStore.read(out) as store:
+            return len(store.rows())
+    except (ElbowroomError, sqlite3.Error):  # being created: not readable yet
+        return 0
+
+
 def test_an_interrupted_sweep_says_how_to_continue(tmp_path: Path) -> None:
+    """Interrupted once a run is stored and more are to come, on any machine's speed."""
     out = tmp_path / "sweep"
-    args = ["sweep", "run", "smoke", "--n", "2", "--workers", "1", "--out", str(out)]
-    code, err = interrupt([*args, "--controllers", "none,A"], 8.0)
-    assert code == 130, err
+    args = ["sweep", "run", "smoke", "--n", "6", "--workers", "1", "--out", str(out)]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "elbowroom", *args, "--controllers", "none,A"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    end = time.monotonic() + 240.0
+    while _stored_rows(out) == 0 and proc.poll() is None and time.monotonic() < end:
+        time.sleep(0.1)
+    stored = _stored_rows(out)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert 1 <= stored < 12, (stored, err)
+    assert proc.returncode == 130, err
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert lines[0] in ("elbowroom: interrupted; nothing was stored", "elbowroom: interrupted") or (
-        lines[0].startswith("elbowroom: interrupted; the runs that finished are stored in")
-        and lines[0].endswith("the same command with --resume continues")
-    ), err
+    assert lines[0].startswith("elbowroom: interrupted; the runs that finished are stored in")
+    assert lines[0].endswith("the same command with --resume continues"), err
+    assert 1 <= _stored_rows(out) < 12
 
 
 def test_an_interrupt_inside_a_finalizer_is_not_lost(tmp_path: Path) -> None:
