@@ -307,8 +307,9 @@ def test_a_start_with_no_motion_within_the_limits_goes_on_along_the_old_plan() -
 @pytest.mark.parametrize("lead", [LEAD, 0.0])
 def test_goals_from_another_thread_never_land_on_sampled_times(lead: float) -> None:
     """A control loop at 1 kHz (wall clock) samples the reference while a worker thread
-    replans: the plan is swapped in before the controller reaches its start; with no lead
-    the controller gets there first and the plan is made again from further on."""
+    replans: the plan is swapped in before the controller reaches its start (the final
+    reference, at every time the controller sampled, is what it sampled there); with no
+    lead the controller gets there first and the plan is made again from further on."""
     T0 = er.load_robot("seed7").fk(Q0)
     ref = OnlineReference(T0)
     ov = SpeedOverride(ref, ramp_time=0.3)
@@ -327,16 +328,23 @@ def test_goals_from_another_thread_never_land_on_sampled_times(lead: float) -> N
     steps = 2500
     P, R = np.empty((steps, 3)), np.empty((steps, 3, 3))
     V, A = np.empty((steps, 6)), np.empty((steps, 6))
+    taus = np.empty(steps)
     thread = threading.Thread(target=worker)
     thread.start()
     for k in range(steps):
         s = ov.reference() if k == 0 else ov.advance(DT)
         P[k], R[k], V[k], A[k] = s.pos[:3, 3], s.pos[:3, :3], s.vel, s.acc
+        taus[k] = ov.tau
         time.sleep(DT)
     thread.join()
     assert len(done) == len(goals)
     assert_smooth({"P": P, "R": R, "V": V, "A": A})
-    assert all(b.start > a.start for a, b in itertools.pairwise(done))
+    # No swap landed on a sampled time: the past the controller saw never changed. (A
+    # replan may leave where the previous one did, or before it when that one started
+    # late: each start is only bounded below by the time it was asked at.)
+    final = ref.sample(taus)
+    assert np.abs(final.pos[:, :3, 3] - P).max() < 1e-12
+    assert np.abs(final.pos[:, :3, :3] - R).max() < 1e-12
     assert all(r.start >= tau + lead for r, tau in zip(done, asked, strict=True))
     if lead == 0.0:  # the controller got there first: made again from further on
         assert any(r.start > tau + RETRY_DELAY for r, tau in zip(done, asked, strict=True))
