@@ -18,7 +18,7 @@ from elbowroom.control import make_controller
 from elbowroom.control.config import ControlOptions, JointLimitOptions, TaskGains
 from elbowroom.control.jointlimits import JointLimitTerm
 from elbowroom.control.osc import InverseDynamicsController
-from elbowroom.control.ssm import CLEAR, ENTER, rows_of, scan, scan_kernel
+from elbowroom.control.ssm import CLEAR, ENTER, rows_of, scan, scan_kernel, scan_views
 from elbowroom.scenario import load_scenario
 from elbowroom.scenario.run import run_scenario
 from elbowroom.scene.proximity import arm_geometry
@@ -189,7 +189,7 @@ def test_scan_compiled_equals_plain_and_closing_speed_is_the_distance_rate() -> 
         return int(fn(F, p.joint, ctl._data.J, ctl.geometry._support, dq, ul, prm))
 
     t_flip = (d0 - 0.01) / closing
-    for fn in (scan, scan_kernel()):
+    for fn in (scan, scan_kernel(), scan_views):
         assert verdict(fn, t_flip * (1 - 1e-4)) == CLEAR  # just outside d_stop: clear
         assert verdict(fn, t_flip * (1 + 1e-4)) & ENTER  # just inside: enter
         # Closing (tolerance 0): clear only while the ball cannot reach d_stop within
@@ -197,6 +197,39 @@ def test_scan_compiled_equals_plain_and_closing_speed_is_the_distance_rate() -> 
         assert verdict(fn, 0.0, tol=0.0, t_resume=t_flip * (1 - 1e-4)) == CLEAR
         assert verdict(fn, 0.0, tol=0.0, t_resume=t_flip * (1 + 1e-4)) == 0
         assert verdict(fn, 0.0, tol=0.0, t_resume=0.0) == CLEAR  # no horizon: distance only
+
+
+def test_the_scan_on_lists_equals_the_compiled_scan() -> None:
+    """The path without numba runs the same loops on memoryviews: the same verdicts as
+    the compiled kernel, on rows across the thresholds (random distances, normals, closing
+    speeds, arm velocities; some rows invalid or on no joint)."""
+    pytest.importorskip("numba")
+    from elbowroom.control.ssm import _scan_compiled
+
+    compiled = _scan_compiled()
+    rng = np.random.default_rng(3)
+    n, njoints = 7, 8
+    support = np.tril(np.ones((njoints, n)), -1)[:, :n].copy()
+    seen = set()
+    for _ in range(3000):
+        k = int(rng.integers(0, 6))
+        F = rng.normal(size=(k, 13))
+        F[:, 0] = rng.uniform(0.0, 0.12, k)
+        F[rng.random(k) < 0.1, 0] = np.nan
+        nrm = F[:, 7:10]
+        F[:, 7:10] = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+        F[:, 10:13] *= 0.3
+        joint = rng.integers(-1, njoints, k).astype(np.intp)
+        Jw = rng.normal(size=(6, n)) * 0.3
+        dq = rng.normal(size=n) * 0.5
+        ul = np.column_stack([rng.uniform(0, 0.01, k), rng.uniform(0, 0.05, k)])
+        prm = np.array([0.01, 0.1, 0.005, 0.01, rng.uniform(0, 0.05), rng.uniform(0, 0.5)])
+        args = (F, joint, Jw, support, dq, ul, prm)
+        code = int(compiled(*args))
+        assert scan_views(*args) == code == scan(*args)
+        seen.add(code)
+    assert seen == {0, ENTER, CLEAR, ENTER | CLEAR} - {ENTER | CLEAR} | (seen & {ENTER | CLEAR})
+    assert {0, ENTER, CLEAR} <= seen
 
 
 # -------------------------------------------------------- states and outcomes

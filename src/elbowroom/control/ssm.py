@@ -24,7 +24,8 @@ seconds clear of the obstacles' predicted motion. (An obstacle closing from far 
 does not hold the arm still: it is met by the stop when it arrives, if it arrives.)
 
 :func:`scan` is written once as plain loops and compiled with numba where it is present
-(:func:`scan_kernel`); both give the same numbers.
+(:func:`scan_kernel`), else run on memoryviews of the arrays (:func:`scan_views`); both
+give the same numbers.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 
 from elbowroom.jit import jit, numba_enabled
 
-__all__ = ["CLEAR", "ENTER", "ResumeCheck", "scan", "scan_kernel"]
+__all__ = ["CLEAR", "ENTER", "ResumeCheck", "scan", "scan_kernel", "scan_views"]
 
 #: :func:`scan` result bits: some obstacle within its stop distance / every obstacle clear.
 ENTER, CLEAR = 1, 2
@@ -96,9 +97,19 @@ def rows_of(prox: Any) -> np.ndarray:
     return F
 
 
+def scan_views(F, joint, Jw, support, dq, ul, prm):
+    """:func:`scan` on memoryviews of the arrays (the path without numba): the same loops,
+    each element read as a Python float, two to three times faster interpreted than on
+    numpy scalars."""
+    return scan(
+        memoryview(F), memoryview(joint), memoryview(Jw), memoryview(support),
+        memoryview(dq), memoryview(ul), memoryview(prm),
+    )  # fmt: skip
+
+
 def scan_kernel() -> Any:
-    """:func:`scan` compiled (numba), or the plain function without numba."""
-    return _scan_compiled() if numba_enabled() else scan
+    """:func:`scan` compiled (numba), or :func:`scan_views` without numba."""
+    return _scan_compiled() if numba_enabled() else scan_views
 
 
 @functools.cache
