@@ -46,10 +46,11 @@ __all__ = [
     "targets",
 ]
 
-#: The machine the absolute limits (and ``benchmarks/latest.json``) were set on.
-REFERENCE_MACHINE = "a shared 2-core Intel Xeon, benchmarks/latest.json (2026-12-14)"
+#: The machine of ``benchmarks/latest.json``, where the absolute limits are meant to hold
+#: (they were set on a run of 2026-12-14 on a machine with the same floor, 3.24 µs).
+REFERENCE_MACHINE = "a shared 2-core Intel Xeon, benchmarks/latest.json (2026-12-17)"
 #: Its Pinocchio floor on seed7 [µs].
-REFERENCE_FLOOR_US = 3.24
+REFERENCE_FLOOR_US = 3.21
 #: The headline targets, in the order they are printed.
 HEADLINE = ("floor", "faster_than_neo", "loop_overhead")
 
