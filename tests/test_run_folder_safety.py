@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -130,19 +131,39 @@ def _check_folder(out: Path) -> dict:
     return info
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.5, 3.0, 4.5, 6.0])
-def test_an_interrupt_at_any_moment_leaves_valid_files(tmp_path: Path, delay: float) -> None:
-    """SIGINT to ``elbowroom run seed`` (three variants, figures on) at several moments:
-    one line, exit 130 (or a completed run), every file present valid."""
+#: The interrupted command: three variants, figures on (loading, simulating, writing).
+SEED_RUN = ["run", "seed", "--plant", "ideal", "--set", "sim.duration=1.0"]
+
+
+@pytest.fixture(scope="module")
+def full_run_s(tmp_path_factory: pytest.TempPathFactory) -> float:
+    """The command's wall time uninterrupted on this machine [s] (its folder checked
+    whole), so that the interrupts land at the same phases on a fast or a slow one."""
+    out = tmp_path_factory.mktemp("whole") / "run"
+    start = time.monotonic()
+    r = cli(*SEED_RUN, "--out", str(out))
+    wall = time.monotonic() - start
+    assert r.returncode == 0, r.stderr
+    info = _check_folder(out)
+    assert info["partial"] is None and "report.html" in info["files"], info
+    return wall
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.25, 0.5, 0.75, 0.9])
+def test_an_interrupt_at_any_moment_leaves_valid_files(
+    tmp_path: Path, fraction: float, full_run_s: float
+) -> None:
+    """SIGINT to ``elbowroom run seed`` (three variants, figures on) at several moments
+    of its run (fractions of its uninterrupted wall time): one line, exit 130 (or a
+    completed run, a late interrupt on a run that went faster), every file present
+    valid."""
     out = tmp_path / "run"
-    code, err = interrupt(
-        ["run", "seed", "--plant", "ideal", "--set", "sim.duration=1.0", "--out", str(out)], delay
-    )
+    code, err = interrupt([*SEED_RUN, "--out", str(out)], fraction * full_run_s)
     assert "Traceback" not in err, err
     if code == 130:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("elbowroom: interrupted"), err
     else:
-        assert code == 0, err
+        assert code == 0 and fraction > 0.5, (code, err)
     if out.exists():
         _check_folder(out)
