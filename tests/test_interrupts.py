@@ -27,12 +27,24 @@ def interrupt(args: list[str], delay: float) -> tuple[int, str]:
     return proc.returncode, err
 
 
-@pytest.mark.parametrize("delay", [0.2, 0.6, 1.0])
-def test_an_interrupt_while_loading_is_one_line(delay: float) -> None:
-    """Loading takes seconds (Pinocchio, MuJoCo, numba): any moment of it, including one
-    inside an extension's initialisation, reads the same."""
-    code, err = interrupt(["robots"], delay)
-    if code == 0:  # loaded and finished before the interrupt: nothing to check
+@pytest.fixture(scope="module")
+def robots_s() -> float:
+    """``elbowroom robots`` uninterrupted, its wall time on this machine [s]."""
+    start = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "elbowroom", "robots"], capture_output=True)
+    assert r.returncode == 0, r.stderr
+    return time.monotonic() - start
+
+
+@pytest.mark.parametrize("fraction", [0.15, 0.45, 0.75])
+def test_an_interrupt_while_loading_is_one_line(fraction: float, robots_s: float) -> None:
+    """Loading takes most of a command's first second or seconds (Pinocchio, MuJoCo,
+    numba): any moment of it, including one inside an extension's initialisation, reads
+    the same. The moments are fractions of the command's own uninterrupted time, so they
+    fall inside the loading on a fast machine as on a slow one."""
+    code, err = interrupt(["robots"], fraction * robots_s)
+    if code == 0:  # loaded and finished before the interrupt (a late one): nothing to check
+        assert fraction > 0.5, err
         return
     assert code == 130, err
     assert err.strip().splitlines() in (
