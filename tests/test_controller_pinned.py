@@ -361,10 +361,10 @@ def _tied_capsules(
     actual, expected = got["prox_capsule"], ref["prox_capsule"]
     if actual.shape != expected.shape or actual.ndim != 2:
         return {}
-    geo = ctl.geometry
-    ids = geo.capsule_ids
-    ties = {}
+    ties: dict[tuple[int, int], int] = {}
     for k, j in zip(*np.nonzero(actual != expected), strict=True):
+        geo = ctl.geometry
+        ids = geo.capsule_ids
         q, t = queried[k]
         d = geo.pairs(q, obs, t).distance[:, j]
         a, e = int(actual[k, j]), int(expected[k, j])

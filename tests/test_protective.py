@@ -199,7 +199,7 @@ def test_scan_compiled_equals_plain_and_closing_speed_is_the_distance_rate() -> 
         assert verdict(fn, 0.0, tol=0.0, t_resume=0.0) == CLEAR  # no horizon: distance only
 
 
-def test_the_scan_on_lists_equals_the_compiled_scan() -> None:
+def test_the_scan_on_memoryviews_equals_the_compiled_scan() -> None:
     """The path without numba runs the same loops on memoryviews: the same verdicts as
     the compiled kernel, on rows across the thresholds (random distances, normals, closing
     speeds, arm velocities; some rows invalid or on no joint)."""
@@ -221,6 +221,8 @@ def test_the_scan_on_lists_equals_the_compiled_scan() -> None:
         F[:, 10:13] *= 0.3
         joint = rng.integers(-1, njoints, k).astype(np.intp)
         Jw = rng.normal(size=(6, n)) * 0.3
+        if rng.random() < 0.5:  # Pinocchio's data.J is column-major
+            Jw = np.asfortranarray(Jw)
         dq = rng.normal(size=n) * 0.5
         ul = np.column_stack([rng.uniform(0, 0.01, k), rng.uniform(0, 0.05, k)])
         prm = np.array([0.01, 0.1, 0.005, 0.01, rng.uniform(0, 0.05), rng.uniform(0, 0.5)])
