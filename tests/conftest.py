@@ -67,22 +67,26 @@ SLOW_TESTS = (
 )
 
 
-#: The files that take longest (about 40-110 s each of a 2-core run's test time, measured
-#: with ``--durations=0``), longest first. They are collected first, so that the parallel
-#: workers (``--dist loadfile``: a file runs on one worker) start them early and end on
-#: short files, not with one worker busy on a long file while the other waits.
+#: The files that take longest (about 6-30 s each of a 2-core run's test time on the
+#: Xeon of benchmarks/README.md, measured with ``--durations=0``), longest first. They
+#: are collected first, so that the parallel workers (``--dist loadfile``: a file runs on
+#: one worker) start them early and end on short files, not with one worker busy on a
+#: long file while the other waits.
 LONGEST_FIRST = (
+    "test_scenarios_closed_loop.py",
     "test_sweep_run.py",
     "test_geometry.py",
-    "test_scenarios_closed_loop.py",
     "test_live_emulator.py",
     "test_protective.py",
-    "test_cli_run.py",
-    "test_report_figures_cli.py",
+    "test_run_folder_safety.py",
     "test_bench.py",
     "test_scenario_run.py",
-    "test_examples.py",
+    "test_report_figures_cli.py",
+    "test_online_reference.py",
+    "test_cli_run.py",
     "test_disturbance.py",
+    "test_live_streams.py",
+    "test_examples.py",
 )
 
 

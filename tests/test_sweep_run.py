@@ -47,12 +47,16 @@ def _case(scenario: str, family: str, label: Label, duration: float, k: int) -> 
     return Case(f"{family}-seed7-{k:04d}", family, "seed7", label, raw)
 
 
+def _short(table: dict[str, Any]) -> str:
+    """The override that ends a case 0.3 s after its reference does (a generated case's
+    3.6 s at rest would be most of the sweep tests' time)."""
+    return f"sim.duration={sum(seg['duration'] for seg in table['trajectory']) + 0.3}"
+
+
 def _generated() -> Case:
-    """The generator's first smoke case, on the ideal plant, ending 0.3 s after its
-    reference does (its 3.6 s at rest would be most of the sweep tests' time)."""
+    """The generator's first smoke case, on the ideal plant, shortened (:func:`_short`)."""
     case = cases("smoke", n=1)[0]
-    rest = sum(seg["duration"] for seg in case.table["trajectory"]) + 0.3
-    table = apply_overrides(case.table, ["sim.plant=ideal", f"sim.duration={rest}"])
+    table = apply_overrides(case.table, ["sim.plant=ideal", _short(case.table)])
     return Case(case.id, case.family, case.robot, case.label, table, case.params)
 
 
@@ -286,7 +290,7 @@ def test_show_then_run_reproduces_the_row(
     controller = SWEEP_CONTROLLERS["A"]
     # Both sides end 0.3 s after the reference (the same override on the sweep's case
     # and on the printed file): what is compared is the file against the sweep's table.
-    short = f"sim.duration={sum(seg['duration'] for seg in case.table['trajectory']) + 0.3}"
+    short = _short(case.table)
     shortened = Case(
         case.id, case.family, case.robot, case.label, apply_overrides(case.table, [short])
     )
